@@ -1,0 +1,236 @@
+"""PyBullet world of the fake hardware: the UR5 with its probe, the table and the cylinders.
+
+No rclpy here: the fake-hardware node and the in-process episodes both drive this class.
+Object kinds (scenario ``kind``):
+    fixed    static body (mass 0), never moves;
+    movable  free rigid cylinder on the table (mass, friction from the scenario);
+    elastic  free cylinder held to its start position by a planar spring-damper
+             F = −K (p − p₀) − D ṗ   [K in N/m, D in N·s/m], standing in for foam or a balloon.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet
+from pybullet_utils import bullet_client
+
+from imp_ros.core.robot_description import JOINT_NAMES, TOOL_TIP_FRAME, ToolSpec, write_robot_urdf
+from imp_ros.core.scenario import ObjectSpec, Scenario
+
+TABLE_THICKNESS = 0.04  # m
+
+
+@dataclass(frozen=True)
+class ObjectStates:
+    """True object poses (world frame) and the peak robot contact force on each."""
+
+    names: tuple[str, ...]
+    kinds: tuple[str, ...]
+    positions: np.ndarray  # (k, 3) m
+    yaws: np.ndarray  # (k,) rad
+    radii: np.ndarray  # (k,) m
+    contact_force: np.ndarray  # (k,) N, largest normal force since the previous read
+
+
+class SimWorld:
+    """One PyBullet world stepping at ``time_step`` [s]."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        tool: ToolSpec,
+        initial_joint_positions: np.ndarray,
+        time_step: float = 0.001,
+        gui: bool = False,
+    ) -> None:
+        self.client = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.time_step = time_step
+        self.time = 0.0
+        client = self.client
+        client.setGravity(0.0, 0.0, -9.81)
+        client.setTimeStep(time_step)
+        self._urdf_dir = tempfile.TemporaryDirectory(prefix="imp_ros_urdf_")
+        urdf = write_robot_urdf(tool, Path(self._urdf_dir.name))
+        self.robot = client.loadURDF(
+            str(urdf), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE
+        )
+        self.joint_indices, self.tool_link = self._index_joints()
+        self._effort_limits = np.array(
+            [client.getJointInfo(self.robot, j)[10] for j in self.joint_indices], dtype=float
+        )
+        for link in range(-1, client.getNumJoints(self.robot)):
+            client.changeDynamics(self.robot, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        self.reset_robot(np.asarray(initial_joint_positions, dtype=float))
+        self.table = self._add_table(scenario)
+        self.specs = scenario.objects
+        self.bodies = [self._add_object(obj, scenario.table.height) for obj in scenario.objects]
+        self._anchors = np.array([[o.x, o.y] for o in scenario.objects]).reshape(-1, 2)
+        self._elastic = [i for i, o in enumerate(scenario.objects) if o.kind == "elastic"]
+        self._peak_force = np.zeros(len(self.bodies))
+        self._body_slot = {body: i for i, body in enumerate(self.bodies)}
+        self._mode = "torque"
+        self._command = np.zeros(len(self.joint_indices))
+
+    # --- construction -------------------------------------------------------------------------
+    def _index_joints(self) -> tuple[list[int], int]:
+        by_name: dict[str, int] = {}
+        tool_link = -1
+        for j in range(self.client.getNumJoints(self.robot)):
+            info = self.client.getJointInfo(self.robot, j)
+            by_name[info[1].decode()] = j
+            if info[12].decode() == TOOL_TIP_FRAME:
+                tool_link = j
+        return [by_name[name] for name in JOINT_NAMES], tool_link
+
+    def _add_table(self, scenario: Scenario) -> int:
+        table = scenario.table
+        half = [table.size[0] / 2.0, table.size[1] / 2.0, TABLE_THICKNESS / 2.0]
+        shape = self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.6, 0.5, 1])
+        position = [table.center[0], table.center[1], table.height - TABLE_THICKNESS / 2.0]
+        return self.client.createMultiBody(0.0, shape, visual, position)
+
+    def _add_object(self, obj: ObjectSpec, table_height: float) -> int:
+        client = self.client
+        shape = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=obj.radius, height=obj.height)
+        color = {"fixed": [0.3, 0.3, 0.3, 1], "movable": [0.2, 0.5, 0.9, 1], "elastic": [0.9, 0.5, 0.2, 1]}[obj.kind]
+        visual = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=obj.radius, length=obj.height, rgbaColor=color)
+        mass = 0.0 if obj.kind == "fixed" else obj.mass
+        body = client.createMultiBody(mass, shape, visual, [obj.x, obj.y, table_height + obj.height / 2.0])
+        client.changeDynamics(body, -1, lateralFriction=obj.friction)
+        return body
+
+    # --- robot I/O ----------------------------------------------------------------------------
+    @property
+    def dof(self) -> int:
+        """Number of arm joints."""
+        return len(self.joint_indices)
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """URDF joint effort limits [N·m]."""
+        return self._effort_limits
+
+    def reset_robot(self, joint_positions: np.ndarray, joint_velocities: np.ndarray | None = None) -> None:
+        """Teleport the arm to a configuration [rad] (and velocities [rad/s])."""
+        velocities = np.zeros(self.dof) if joint_velocities is None else joint_velocities
+        for j, q, v in zip(self.joint_indices, joint_positions, velocities):
+            self.client.resetJointState(self.robot, j, float(q), float(v))
+        self._release_motors()
+
+    def _release_motors(self) -> None:
+        """Disable PyBullet's default velocity motors so that torques act alone."""
+        self.client.setJointMotorControlArray(
+            self.robot, self.joint_indices, pybullet.VELOCITY_CONTROL, forces=[0.0] * self.dof
+        )
+
+    def command_torques(self, torques: np.ndarray) -> None:
+        """Joint effort command [N·m], held until the next command."""
+        if self._mode != "torque":
+            self._release_motors()
+            self._mode = "torque"
+        self._command = np.clip(torques, -self._effort_limits, self._effort_limits)
+
+    def command_velocities(self, velocities: np.ndarray) -> None:
+        """Joint velocity command [rad/s], tracked by stiff motors within the effort limits."""
+        self._mode = "velocity"
+        self._command = np.asarray(velocities, dtype=float)
+
+    def engage_brakes(self) -> None:
+        """Hold the joints where they are (the robot's own protective stop)."""
+        self.command_velocities(np.zeros(self.dof))
+
+    def step(self, count: int = 1) -> None:
+        """Advance the physics by ``count`` steps, applying the held command and the object springs."""
+        client = self.client
+        for _ in range(count):
+            if self._mode == "torque":
+                client.setJointMotorControlArray(
+                    self.robot, self.joint_indices, pybullet.TORQUE_CONTROL, forces=self._command.tolist()
+                )
+            else:
+                client.setJointMotorControlArray(
+                    self.robot,
+                    self.joint_indices,
+                    pybullet.VELOCITY_CONTROL,
+                    targetVelocities=self._command.tolist(),
+                    forces=self._effort_limits.tolist(),
+                )
+            self._apply_springs()
+            client.stepSimulation()
+            self._record_contacts()
+            self.time += self.time_step
+
+    def _apply_springs(self) -> None:
+        for i in self._elastic:
+            spec, body = self.specs[i], self.bodies[i]
+            position, _ = self.client.getBasePositionAndOrientation(body)
+            velocity, _ = self.client.getBaseVelocity(body)
+            force = -spec.stiffness * (np.array(position[:2]) - self._anchors[i]) - spec.damping * np.array(velocity[:2])
+            self.client.applyExternalForce(body, -1, [force[0], force[1], 0.0], position, pybullet.WORLD_FRAME)
+
+    def _record_contacts(self) -> None:
+        if not self.bodies:
+            return
+        totals = np.zeros(len(self.bodies))
+        for contact in self.client.getContactPoints(bodyA=self.robot):
+            slot = self._body_slot.get(contact[2])
+            if slot is not None:
+                totals[slot] += contact[9]
+        np.maximum(self._peak_force, totals, out=self._peak_force)
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint positions [rad], velocities [rad/s] and efforts [N·m] (commanded, or motor torque in velocity mode)."""
+        states = self.client.getJointStates(self.robot, self.joint_indices)
+        positions = np.array([s[0] for s in states])
+        velocities = np.array([s[1] for s in states])
+        if self._mode == "torque":
+            efforts = self._command.copy()
+        else:
+            efforts = np.array([s[3] for s in states])
+        return positions, velocities, efforts
+
+    def tool_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Tool tip position [m] and rotation matrix, from PyBullet's own kinematics."""
+        state = self.client.getLinkState(self.robot, self.tool_link, computeForwardKinematics=True)
+        rotation = np.array(self.client.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        return np.array(state[4]), rotation
+
+    def object_states(self) -> ObjectStates:
+        """True object poses and the peak contact force on each since the previous call."""
+        positions = np.zeros((len(self.bodies), 3))
+        yaws = np.zeros(len(self.bodies))
+        for i, body in enumerate(self.bodies):
+            position, orientation = self.client.getBasePositionAndOrientation(body)
+            positions[i] = position
+            yaws[i] = self.client.getEulerFromQuaternion(orientation)[2]
+        peak, self._peak_force = self._peak_force, np.zeros(len(self.bodies))
+        return ObjectStates(
+            names=tuple(o.name for o in self.specs),
+            kinds=tuple(o.kind for o in self.specs),
+            positions=positions,
+            yaws=yaws,
+            radii=np.array([o.radius for o in self.specs]),
+            contact_force=peak,
+        )
+
+    # --- model queries for validation ---------------------------------------------------------
+    def mass_matrix(self, joint_positions: np.ndarray) -> np.ndarray:
+        """PyBullet's M(q) [kg·m²]."""
+        return np.array(self.client.calculateMassMatrix(self.robot, list(map(float, joint_positions))))
+
+    def gravity_torques(self, joint_positions: np.ndarray) -> np.ndarray:
+        """PyBullet's G(q) [N·m] by inverse dynamics at rest."""
+        zeros = [0.0] * self.dof
+        return np.array(
+            self.client.calculateInverseDynamics(self.robot, list(map(float, joint_positions)), zeros, zeros)
+        )
+
+    def close(self) -> None:
+        """Disconnect from PyBullet and remove the generated URDF."""
+        self.client.disconnect()
+        self._urdf_dir.cleanup()
