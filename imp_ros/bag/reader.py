@@ -1,0 +1,90 @@
+"""Read recorded bags back for evaluation and tests (rosbags, no rclpy).
+
+Works on complete bags and on bags of a killed run (see :mod:`imp_ros.bag.writer`).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from imp_ros.bag.typestore import make_typestore
+
+
+class TopicNotInBagError(KeyError):
+    """The bag has no such topic."""
+
+
+def open_bag(bag: Path) -> AnyReader:
+    """An unopened AnyReader on ``bag`` (a rosbag2 folder), with the project's typestore."""
+    return AnyReader([Path(bag)], default_typestore=make_typestore())
+
+
+def read_topic(bag: Path, topic: str) -> list[tuple[int, object]]:
+    """Every message of one topic, in time order.
+
+    Args:
+        bag: rosbag2 folder.
+        topic: Topic name, e.g. ``/joint_states``.
+
+    Returns:
+        ``(timestamp [ns], message)`` pairs; the timestamp is the bag's (receive) time.
+
+    Raises:
+        TopicNotInBagError: The bag has no such topic.
+    """
+    with open_bag(bag) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        if not connections:
+            topics = sorted({c.topic for c in reader.connections})
+            msg = f'Topic {topic} is not in bag {bag}; it has: {", ".join(topics) or "none"}.'
+            raise TopicNotInBagError(msg)
+        return [
+            (timestamp, reader.deserialize(raw, conn.msgtype))
+            for conn, timestamp, raw in reader.messages(connections=connections)
+        ]
+
+
+def topic_counts(bag: Path) -> dict[str, int]:
+    """Number of messages per topic, counted in the data (every topic listed, also at 0)."""
+    with open_bag(bag) as reader:
+        counts = Counter({c.topic: 0 for c in reader.connections})
+        counts.update(conn.topic for conn, _, _ in reader.messages())
+        return dict(counts)
+
+
+def joint_states_arrays(
+    bag: Path, topic: str = '/joint_states'
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A ``sensor_msgs/JointState`` topic as arrays, one row per message.
+
+    Args:
+        bag: rosbag2 folder.
+        topic: JointState topic.
+
+    Returns:
+        ``stamps`` (N,) header stamps [s]; ``positions`` (N, n) [rad or m]; ``velocities``
+        (N, n) [rad/s or m/s]; ``efforts`` (N, n) [N·m or N]. A field a message leaves empty
+        is NaN in its row.
+
+    Raises:
+        TopicNotInBagError: The bag has no such topic.
+        ValueError: The joint names change between messages (row ``i`` in the message).
+    """
+    messages = read_topic(bag, topic)
+    names = list(messages[0][1].name) if messages else []
+    n = len(names)
+    stamps = np.empty(len(messages))
+    fields = np.full((3, len(messages), n), np.nan)
+    for i, (_, msg) in enumerate(messages):
+        if list(msg.name) != names:
+            msg_text = f'{bag} {topic}: message {i} has joints {list(msg.name)}, not {names}.'
+            raise ValueError(msg_text)
+        stamps[i] = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        for k, values in enumerate((msg.position, msg.velocity, msg.effort)):
+            if len(values):
+                fields[k, i] = values
+    return stamps, fields[0], fields[1], fields[2]
