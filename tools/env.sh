@@ -1,0 +1,22 @@
+# Environment of the imp_ros commands. Source it (the ./imp entry script does):
+#     source tools/env.sh
+# Uses only the repo's .venv: no system ROS install is consulted.
+_imp_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+# ament_index_python finds packages (imp_ros, imp_msgs, the ROS wheels) here.
+export AMENT_PREFIX_PATH="$_imp_root/.venv"
+case ":${PATH}:" in
+  ":$_imp_root/.venv/bin:"*) ;;
+  *) export PATH="$_imp_root/.venv/bin:${PATH}" ;;
+esac
+export VIRTUAL_ENV="$_imp_root/.venv"
+# rcl writes a log file per process: keep them out of ~/.ros/log.
+if [[ -z "${ROS_LOG_DIR:-}" ]]; then
+  export ROS_LOG_DIR="${TMPDIR:-/tmp}/imp_ros-ros-log-$(id -u)"
+fi
+mkdir -p "$ROS_LOG_DIR"
+# Fast DDS is the only RMW published as wheels.
+export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
+# Discovery stays on this machine unless the caller asks otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+unset _imp_root
