@@ -83,6 +83,8 @@ class StagedFile:
     trailer with one ``os.pwrite`` at :attr:`committed`, the offset where the previous
     trailer began; the trailer itself is not counted as committed, so the next commit
     overwrites it. The file never shrinks, so after a commit it ends with the new trailer.
+    (rosbags' final summary and footer are longer than the checkpoint footer they replace,
+    so the file needs no truncation on close either.)
     """
 
     def __init__(self, fd: int, committed: int) -> None:
@@ -133,11 +135,10 @@ class StagedFile:
             offset += written
 
     def close(self) -> None:
-        """Write the staged bytes as the file's final end, truncate there, close the fd."""
+        """Write the staged bytes as the file's final end and close the fd."""
         self.pwrite_all(self.staged)
         self.committed += len(self.staged)
         self.staged.clear()
-        os.ftruncate(self.fd, self.committed)
         os.close(self.fd)
 
     def discard(self) -> None:
