@@ -92,6 +92,13 @@ class RobotModel:
         placement = self.data.oMf[self.tool_frame]
         return placement.translation.copy(), placement.rotation.copy()
 
+    def tool_motion(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tool tip position [m] and linear velocity [m/s] in the world frame (kinematics only, cheap)."""
+        pin.forwardKinematics(self.model, self.data, q, v)
+        placement = pin.updateFramePlacement(self.model, self.data, self.tool_frame)
+        velocity = pin.getFrameVelocity(self.model, self.data, self.tool_frame, pin.LOCAL_WORLD_ALIGNED)
+        return placement.translation.copy(), velocity.linear.copy()
+
     def tool_positions(self, joint_positions: np.ndarray) -> np.ndarray:
         """Tool tip positions [m] (N, 3) for a sequence of configurations (N, n)."""
         return np.array([self.tool_pose(q)[0] for q in joint_positions])

@@ -1,0 +1,166 @@
+"""Fake hardware node: the PyBullet arm, table and objects standing in for the real robot.
+
+Publishes /clock, /joint_states (position, velocity, effort) at ``state_rate``, the objects' true
+poses on /ground_truth/objects (evaluation only) and /diagnostics. Takes joint effort or velocity
+commands on /joint_command (sensor_msgs/JointState, stamped with the state they answer).
+Paced to the wall clock by default; with ``realtime: false`` it steps in lock-step: each state
+waits for the command that answers it, so a run never depends on the machine's load.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from imp_msgs.msg import ObjectStates
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from imp_ros import paths
+from imp_ros.core.control.inverse_kinematics import home_joint_positions
+from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.robot_config import load_robot_config
+from imp_ros.core.scenario import load_scenario
+from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
+from imp_ros.nodes.params import Param, ParameterError, declare_parameters
+from imp_ros.nodes.runner import run_node
+from imp_ros.sim.world import SimWorld
+
+PARAMS = [
+    Param("scenario", "default", "scenario file or name under config/scenarios"),
+    Param("physics_rate", 1000.0, "physics steps per second [Hz]", 100.0, 10000.0),
+    Param("state_rate", 500.0, "rate of /joint_states and /clock [Hz]; divides physics_rate", 50.0, 2000.0),
+    Param("realtime", True, "pace to the wall clock; false: lock-step with the controller, as fast as it goes"),
+    Param("lockstep_timeout", 0.5, "wall time [s] to wait for a command before re-publishing the state", 0.01, 10.0),
+    Param("command_timeout", 0.05, "sim time [s] without a fresh command before the brakes engage", 0.001, 1.0),
+    Param("ground_truth_rate", 100.0, "rate of /ground_truth/objects [Hz]", 1.0, 1000.0),
+    Param("gui", False, "open a PyBullet window"),
+]
+
+
+class FakeHardware(Node):
+    """Steps the world and exchanges states and commands."""
+
+    def __init__(self) -> None:
+        super().__init__("fake_hardware")
+        p = declare_parameters(self, PARAMS)
+        steps = p["physics_rate"] / p["state_rate"]
+        if abs(steps - round(steps)) > 1e-9:
+            raise ParameterError(f"state_rate {p['state_rate']} Hz must divide physics_rate {p['physics_rate']} Hz")
+        self.p = p
+        self.steps_per_state = int(round(steps))
+        self.state_period = 1.0 / p["state_rate"]
+        config = load_robot_config()
+        scenario = load_scenario(paths.scenario_path(p["scenario"]), config.reach)
+        robot = RobotModel(config.tool)
+        home = home_joint_positions(robot, config, scenario.table.height)
+        self.world = SimWorld(scenario, config.tool, home, time_step=1.0 / p["physics_rate"], gui=p["gui"])
+        self.joint_names = list(robot.joint_names)
+        self.states_per_truth = max(1, int(round(p["state_rate"] / p["ground_truth_rate"])))
+        self.states_per_diagnostic = int(round(p["state_rate"]))
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10)
+        self.state_pub = self.create_publisher(JointState, "/joint_states", 10)
+        self.truth_pub = self.create_publisher(ObjectStates, "/ground_truth/objects", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "/joint_command", self.on_command, 10)
+        self.command: tuple[str, np.ndarray, float] | None = None
+        self.answered_stamp = -1.0
+        self.rejected = 0
+        self.brake_cycles = 0
+        self.index = 0
+
+    @property
+    def sim_time(self) -> float:
+        """Time [s] of the current state."""
+        return self.index * self.state_period
+
+    def on_command(self, msg: JointState) -> None:
+        """Store a valid effort or velocity command; count and drop a bad one."""
+        stamp = to_seconds(msg.header.stamp)
+        self.answered_stamp = stamp
+        effort = vector_or_none(msg.effort, len(self.joint_names)) if len(msg.effort) else None
+        velocity = vector_or_none(msg.velocity, len(self.joint_names)) if len(msg.velocity) else None
+        if (effort is None) == (velocity is None) or list(msg.name) not in ([], self.joint_names):
+            self.rejected += 1
+            return
+        self.command = ("effort", effort, stamp) if effort is not None else ("velocity", velocity, stamp)
+
+    def publish_state(self) -> None:
+        """Publish /clock and /joint_states for the current instant (and the periodic extras)."""
+        stamp = to_time_msg(self.sim_time)
+        self.clock_pub.publish(Clock(clock=stamp))
+        q, v, effort = self.world.joint_state()
+        msg = JointState(name=self.joint_names, position=q.tolist(), velocity=v.tolist(), effort=effort.tolist())
+        msg.header.stamp = stamp
+        self.state_pub.publish(msg)
+        if self.index % self.states_per_truth == 0:
+            self.publish_truth(stamp)
+        if self.index % self.states_per_diagnostic == 0:
+            self.diag_pub.publish(
+                diagnostics(stamp, "fake_hardware", DiagnosticStatus.OK, "running",
+                            {"sim_time": round(self.sim_time, 3), "rejected_commands": self.rejected,
+                             "brake_cycles": self.brake_cycles, "realtime": self.p["realtime"]})
+            )
+
+    def publish_truth(self, stamp) -> None:
+        """Publish the objects' true poses and peak contact forces."""
+        truth = self.world.object_states()
+        msg = ObjectStates(
+            names=list(truth.names), kinds=list(truth.kinds),
+            x=truth.positions[:, 0].tolist(), y=truth.positions[:, 1].tolist(), z=truth.positions[:, 2].tolist(),
+            yaw=truth.yaws.tolist(), radius=truth.radii.tolist(), contact_force=truth.contact_force.tolist(),
+        )
+        msg.header.stamp = stamp
+        self.truth_pub.publish(msg)
+
+    def apply_command(self) -> None:
+        """Apply the latest command unless it is stale, then the brakes."""
+        command = self.command
+        if command is None or self.sim_time - command[2] > self.p["command_timeout"]:
+            self.world.engage_brakes()
+            self.brake_cycles += 1
+        elif command[0] == "effort":
+            self.world.command_torques(command[1])
+        else:
+            self.world.command_velocities(command[1])
+
+    def wait_for_answer(self, executor: SingleThreadedExecutor) -> None:
+        """Lock-step: spin until the command answering the current state arrives; re-publish on timeout."""
+        deadline = time.monotonic() + self.p["lockstep_timeout"]
+        while rclpy.ok() and abs(self.answered_stamp - self.sim_time) > 1e-7:
+            executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() > deadline:
+                self.publish_state()
+                deadline = time.monotonic() + self.p["lockstep_timeout"]
+
+    def close(self) -> None:
+        """Disconnect the physics."""
+        self.world.close()
+
+    def run(self, executor: SingleThreadedExecutor) -> None:
+        """Main loop: publish, wait (lock-step) or pace (real time), command, step."""
+        start = time.monotonic()
+        while rclpy.ok():
+            self.publish_state()
+            if self.p["realtime"]:
+                deadline = start + (self.index + 1) * self.state_period
+                while (remaining := deadline - time.monotonic()) > 0:
+                    executor.spin_once(timeout_sec=remaining)
+            else:
+                self.wait_for_answer(executor)
+            self.apply_command()
+            self.world.step(self.steps_per_state)
+            self.index += 1
+
+
+def main() -> None:
+    """Entry point of ``imp_fake_hardware``."""
+    run_node("fake_hardware", FakeHardware, FakeHardware.run)
+
+
+if __name__ == "__main__":
+    main()
