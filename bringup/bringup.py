@@ -1,0 +1,196 @@
+#!/usr/bin/env python3
+"""Bring up the imp_ros node graph for one scenario run, record it, summarise and plot it.
+
+    python bringup/bringup.py --scenario config/scenarios/default.yaml --record runs/demo --timeout 300
+
+Starts the nodes of ``--graph`` as separate processes (logs prefixed with the node name), stops
+everything cleanly on Ctrl-C, and if a node dies stops the rest and exits non-zero naming it.
+Writes ``summary.json`` (docs/summary.md) and ``plot.png`` next to the bag. Exit status: 0 only
+when every target was reached; 1 otherwise; 2 for bad input (scenario, graph, arguments).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from imp_ros import paths  # noqa: E402
+from imp_ros.core.control.robot_model import RobotModel  # noqa: E402
+from imp_ros.core.robot_config import load_robot_config  # noqa: E402
+from imp_ros.core.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
+from imp_ros.evaluation.plot import plot_run  # noqa: E402
+from imp_ros.evaluation.summary import summarize, trace_from_bag  # noqa: E402
+from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all  # noqa: E402
+
+RECORDER = "recorder"
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    """Command-line arguments."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default="default", help="scenario file, or name under config/scenarios")
+    parser.add_argument("--record", type=Path, help="run folder for bag, summary and plot (default runs/<time>-<scenario>)")
+    parser.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit [s] of the run")
+    parser.add_argument("--graph", type=Path, default=REPO / "bringup" / "graph.yaml", help="node set")
+    parser.add_argument("--mode", choices=("impedance", "admittance"), default="impedance", help="control mode")
+    parser.add_argument("--fast", action="store_true", help="lock-step on sim time, as fast as the machine goes")
+    parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
+    parser.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
+    parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+                        help="extra parameter override, repeatable")
+    return parser.parse_args(argv)
+
+
+def load_graph(path: Path) -> list[NodeSpec]:
+    """The node set of a graph file."""
+    data = yaml.safe_load(path.read_text())
+    specs = []
+    for entry in data["nodes"]:
+        files = [str(REPO / f) for f in entry.get("params", [])]
+        specs.append(NodeSpec(name=entry["name"], module=entry["module"], param_files=files))
+    return specs
+
+
+def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: Scenario, bag: Path) -> None:
+    """The run's parameters: scenario, timing mode, control mode, bag path, and ``--param`` extras."""
+    run = {
+        "fake_hardware": {"scenario": scenario.source, "realtime": not args.fast, "gui": args.gui},
+        "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast},
+        "planner": {"scenario": scenario.source},
+        RECORDER: {"output": str(bag), "use_sim_time": True},
+    }
+    for extra in args.param:
+        node, _, assignment = extra.partition(":")
+        name, _, value = assignment.partition(":=")
+        if not (node and name and value):
+            raise SystemExit(f"--param {extra!r}: expected NODE:NAME:=VALUE")
+        run.setdefault(node, {})[name] = value
+    names = {s.name for s in specs}
+    unknown = sorted(set(run) - names - {RECORDER})
+    if unknown:
+        raise SystemExit(f"--param names node(s) {unknown} not in the graph {sorted(names)}")
+    for spec in specs:
+        spec.overrides.update(run.get(spec.name, {}))
+
+
+def node_environment() -> dict[str, str]:
+    """The children's environment: this one, with the venv prefix for ament and a log folder."""
+    env = dict(os.environ)
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env.setdefault("ROS_LOG_DIR", "/tmp/imp_ros_logs")
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH")]))
+    return env
+
+
+class Interrupted(Exception):
+    """Ctrl-C or SIGTERM during the run."""
+
+
+def _raise_interrupted(*_: object) -> None:
+    raise Interrupted
+
+
+def supervise(processes: list[NodeProcess], scenario: Scenario, timeout: float) -> tuple[str, str]:
+    """Follow the run until it ends; return (outcome, reason)."""
+    from imp_ros.launch.monitor import RunMonitor
+
+    monitor = RunMonitor()
+    start = time.monotonic()
+    reported = 0
+    try:
+        while True:
+            monitor.spin_for(0.1)
+            for process in processes:
+                code = process.exit_code()
+                if code is not None:
+                    return "failed", f"node '{process.name}' exited with status {code}"
+            while reported < len(monitor.reached):
+                print(f"[bringup] target {reported + 1}/{len(scenario.targets)} reached at "
+                      f"t = {monitor.reached[reported]:.2f} s", flush=True)
+                reported += 1
+            if monitor.done:
+                return "reached", "every target reached"
+            if monitor.sim_time > scenario.time_limit:
+                return "timeout", f"scenario time limit {scenario.time_limit} s of sim time"
+            if time.monotonic() - start > timeout:
+                return "timeout", f"wall-clock timeout {timeout} s"
+    except Interrupted:
+        return "aborted", "interrupted"
+    finally:
+        monitor.close()
+
+
+def main(argv: list[str]) -> int:
+    """Run one scenario; the exit status says whether every target was reached."""
+    args = parse_args(argv)
+    config = load_robot_config()
+    try:
+        scenario = load_scenario(paths.scenario_path(args.scenario), config.reach)
+    except (ScenarioError, FileNotFoundError) as error:
+        print(f"[bringup] error: {error}", file=sys.stderr)
+        return 2
+    run_dir = args.record or REPO / "runs" / f"{datetime.now():%Y%m%d-%H%M%S}-{scenario.name}"
+    bag = run_dir / "bag"
+    if bag.exists():
+        print(f"[bringup] error: {bag} exists already; choose another --record folder", file=sys.stderr)
+        return 2
+    run_dir.mkdir(parents=True, exist_ok=True)
+    specs = load_graph(args.graph)
+    apply_overrides(specs, args, scenario, bag)
+    signal.signal(signal.SIGINT, _raise_interrupted)
+    signal.signal(signal.SIGTERM, _raise_interrupted)
+    print(f"[bringup] scenario {scenario.source}: {len(scenario.objects)} objects, {len(scenario.targets)} targets, "
+          f"mode {args.mode}, {'lock-step' if args.fast else 'real time'}", flush=True)
+    env = node_environment()
+    processes: list[NodeProcess] = []
+    try:
+        for spec in specs:
+            processes.append(NodeProcess(spec, env))
+        outcome, reason = supervise(processes, scenario, args.timeout)
+    except Interrupted:
+        outcome, reason = "aborted", "interrupted"
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        stop_all(processes, last={RECORDER})
+    print(f"[bringup] run over: {outcome} ({reason})", flush=True)
+    return report(run_dir, bag, scenario, outcome, reason, not args.no_plot, args.mode)
+
+
+def report(run_dir: Path, bag: Path, scenario: Scenario, outcome: str, reason: str, plot: bool, mode: str) -> int:
+    """Write summary.json (and plot.png) from the bag; print where they are."""
+    if not (bag / "metadata.yaml").exists():
+        print(f"[bringup] no bag was written at {bag}", file=sys.stderr)
+        return 1
+    trace = trace_from_bag(bag, RobotModel(load_robot_config().tool))
+    summary = summarize(trace, scenario, outcome if outcome != "reached" else "failed", bag,
+                        {"reason": reason, "mode": mode})
+    if outcome == "failed":
+        summary["outcome"] = "failed"
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps({k: summary[k] for k in ("outcome", "path_length_m", "max_tool_speed_mps",
+                                              "max_contact_force_n")}), flush=True)
+    for i, target in enumerate(summary["targets"]):
+        when = f"{target['time_s']:.2f} s" if target["reached"] else "not reached"
+        print(f"  target {i + 1} {target['position']}: {when}")
+    print(f"[bringup] bag:     {bag}\n[bringup] summary: {run_dir / 'summary.json'}")
+    if plot:
+        print(f"[bringup] plot:    {plot_run(trace, scenario, summary, run_dir / 'plot.png')}")
+    return 0 if summary["outcome"] == "reached" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

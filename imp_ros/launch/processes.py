@@ -1,0 +1,106 @@
+"""Node processes of a bringup: start with prefixed logs, watch, stop in order (no rclpy here).
+
+Each node is a separate Python process (``python -m <module> --ros-args ...``) in its own process
+group, with PR_SET_PDEATHSIG so that it receives SIGINT if the bringup itself dies (even by
+SIGKILL): the recorder then still closes its bag.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import TextIO
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGINT when the parent dies."""
+    libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGINT)
+
+
+@dataclass
+class NodeSpec:
+    """A node to start: its name, Python module, parameter files and single overrides."""
+
+    name: str
+    module: str
+    param_files: list[str] = field(default_factory=list)
+    overrides: dict[str, object] = field(default_factory=dict)
+
+    def command(self) -> list[str]:
+        """The argv that starts it."""
+        args = [sys.executable, "-u", "-m", self.module, "--ros-args", "-r", f"__node:={self.name}"]
+        for path in self.param_files:
+            args += ["--params-file", path]
+        for key, value in self.overrides.items():
+            text = str(value).lower() if isinstance(value, bool) else str(value)
+            args += ["-p", f"{key}:={text}"]
+        return args
+
+
+class NodeProcess:
+    """One running node; its output lines are copied to ``log`` prefixed with ``[name]``."""
+
+    def __init__(self, spec: NodeSpec, env: dict[str, str], log: TextIO = sys.stdout) -> None:
+        self.spec = spec
+        self.popen = subprocess.Popen(
+            spec.command(), env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            bufsize=1, start_new_session=True, preexec_fn=_die_with_parent,
+        )
+        self._log = log
+        self._lines: list[str] = []
+        self._reader = threading.Thread(target=self._copy_output, daemon=True)
+        self._reader.start()
+
+    def _copy_output(self) -> None:
+        assert self.popen.stdout is not None
+        for line in self.popen.stdout:
+            self._lines.append(line.rstrip())
+            print(f"[{self.spec.name}] {line.rstrip()}", file=self._log, flush=True)
+
+    @property
+    def name(self) -> str:
+        """The node's name."""
+        return self.spec.name
+
+    def exit_code(self) -> int | None:
+        """None while running, else the exit status (negative: killed by that signal)."""
+        return self.popen.poll()
+
+    def tail(self, lines: int = 20) -> list[str]:
+        """Its last output lines."""
+        return self._lines[-lines:]
+
+    def stop(self, timeout: float) -> int:
+        """SIGINT, then SIGKILL after ``timeout`` [s]; returns the exit status."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.popen.pid, signal.SIGKILL)
+                self.popen.wait()
+        self._reader.join(timeout=2.0)
+        return self.popen.returncode
+
+
+def stop_all(processes: list[NodeProcess], last: set[str], timeout: float = 5.0) -> None:
+    """Stop every process, those named in ``last`` (the recorder) after all the others."""
+    first = [p for p in processes if p.name not in last]
+    for process in first:
+        if process.exit_code() is None:
+            process.popen.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for process in first:
+        process.stop(max(0.1, deadline - time.monotonic()))
+    for process in processes:
+        if process.name in last:
+            process.stop(2 * timeout)
