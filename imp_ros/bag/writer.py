@@ -22,8 +22,9 @@ Limits:
 * An unindexed (checkpoint-only) MCAP is read by a scan that requires non-decreasing
   timestamps, so :meth:`RunBagWriter.write` refuses a timestamp older than the newest one.
 * One ``pwrite`` is not torn by SIGINT/SIGTERM (Python handles them between bytecodes).
-  Linux may cut a multi-page write short on SIGKILL; the window is the duration of the
-  commit write (about 0.1 ms per second of recording at 2,000 messages/s).
+  Linux may cut a multi-page write short on SIGKILL (it checks for a fatal signal between
+  pages), which would leave no footer at the end; the window is the duration of that one
+  write, measured 0.06-0.16 ms for the ~350 kB of one second at 2,000 messages/s.
 * Nothing is fsynced: the bag survives the death of the process, not a power loss.
 
 No rclpy import.
@@ -38,6 +39,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
+import numpy as np
+import yaml
 from rosbags.interfaces import (
     Connection,
     ConnectionExtRosbag2,
@@ -52,8 +55,6 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys.base import TypesysError
-import numpy as np
-import yaml
 
 from imp_ros.bag.typestore import make_typestore
 
@@ -82,9 +83,9 @@ class StagedFile:
     Bytes passed to :meth:`write` are kept in memory. :meth:`commit` writes them plus a
     trailer with one ``os.pwrite`` at :attr:`committed`, the offset where the previous
     trailer began; the trailer itself is not counted as committed, so the next commit
-    overwrites it. The file never shrinks, so after a commit it ends with the new trailer.
-    (rosbags' final summary and footer are longer than the checkpoint footer they replace,
-    so the file needs no truncation on close either.)
+    overwrites it. All trailers have the same length, so the file never shrinks and after a
+    commit it ends with the new trailer. (rosbags' final summary and footer are longer than
+    the checkpoint footer they replace, so the file needs no truncation on close either.)
     """
 
     def __init__(self, fd: int, committed: int) -> None:
@@ -183,9 +184,13 @@ class RunBagWriter(Writer):
     Call :meth:`checkpoint` about every second and after adding topics: what was written
     before the last checkpoint is readable whatever happens next. Use as a context
     manager or call :meth:`open` and :meth:`close`.
+
+    Beyond rosbags' ``Writer`` state (``connections``, ``counts``, ``min_timestamp``,
+    ``max_timestamp``): ``checkpoint_count`` checkpoints done, ``checkpoint_time`` duration
+    of the last one [s].
     """
 
-    STORAGE_PLUGINS = {StoragePlugin.MCAP: CheckpointMcapWriter}  # noqa: RUF012
+    STORAGE_PLUGINS = {StoragePlugin.MCAP: CheckpointMcapWriter}
     storage: CheckpointMcapWriter | None  # type: ignore[assignment]
 
     def __init__(self, path: Path | str, *, compress: bool = False) -> None:
