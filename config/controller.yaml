@@ -8,7 +8,7 @@ controller:
     watchdog_timeout: 0.05      # s, hold when no fresh planner command
     hold_frequency: 30.0        # rad/s, impedance height/tilt hold
     posture_frequency: 4.0      # rad/s, impedance null-space posture
-    hold_stop_frequency: 40.0   # rad/s, impedance joint hold when the watchdog holds
+    hold_stop_frequency: 60.0   # rad/s, impedance joint hold when the watchdog holds
     hold_rate: 20.0             # 1/s, admittance height/tilt hold
     posture_rate: 2.0           # 1/s, admittance null-space posture
     pinv_damping: 0.01          # m, damped pseudo-inverse λ

@@ -38,7 +38,7 @@ PARAMS = [
     Param("watchdog_timeout", 0.05, "hold when no fresh planner command for this long [s]", 0.002, 5.0),
     Param("hold_frequency", 30.0, "impedance: height/tilt hold natural frequency [rad/s]", 1.0, 200.0),
     Param("posture_frequency", 4.0, "impedance: null-space posture natural frequency [rad/s]", 0.0, 100.0),
-    Param("hold_stop_frequency", 40.0, "impedance: joint hold natural frequency when holding [rad/s]", 1.0, 200.0),
+    Param("hold_stop_frequency", 60.0, "impedance: joint hold natural frequency when holding [rad/s]", 1.0, 200.0),
     Param("hold_rate", 20.0, "admittance: height/tilt hold rate [1/s]", 0.0, 200.0),
     Param("posture_rate", 2.0, "admittance: null-space posture rate [1/s]", 0.0, 100.0),
     Param("pinv_damping", 0.01, "admittance: damping λ of the pseudo-inverse [m]", 0.0, 1.0),

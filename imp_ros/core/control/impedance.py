@@ -25,7 +25,7 @@ class ImpedanceGains:
 
     hold_frequency: float = 30.0
     posture_frequency: float = 4.0
-    hold_stop_frequency: float = 40.0
+    hold_stop_frequency: float = 60.0
 
 
 def impedance_torques(

@@ -1,0 +1,81 @@
+"""Shared fixtures: an isolated ROS environment per test run, and node graphs that always end."""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _isolate_ros() -> None:
+    """A domain id of this run's own (unless the caller set one) and localhost-only discovery."""
+    if "ROS_DOMAIN_ID" not in os.environ:
+        os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="imp_ros_test_logs_"))
+    os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+
+
+_isolate_ros()
+
+
+def node_spec(name: str, **overrides: object) -> NodeSpec:
+    """The spec of a graph node with its config/<name>.yaml and ``overrides``."""
+    return NodeSpec(name=name, module=f"imp_ros.nodes.{name}", param_files=[str(REPO / "config" / f"{name}.yaml")],
+                    overrides=dict(overrides))
+
+
+class Graph:
+    """Nodes started by a test; every one is stopped at the end of the test, whatever happens."""
+
+    def __init__(self) -> None:
+        self.processes: list[NodeProcess] = []
+
+    def start(self, spec: NodeSpec) -> NodeProcess:
+        """Start one node process."""
+        process = NodeProcess(spec, dict(os.environ))
+        self.processes.append(process)
+        return process
+
+    def alive(self) -> None:
+        """Fail the test, with the node's last output, if a node has died."""
+        for process in self.processes:
+            code = process.exit_code()
+            if code is not None:
+                tail = "\n".join(process.tail())
+                pytest.fail(f"node {process.name} exited with {code}:\n{tail}")
+
+    def stop(self) -> None:
+        """Stop everything, the recorder last."""
+        stop_all(self.processes, last={"recorder"})
+
+
+@pytest.fixture
+def graph() -> Iterator[Graph]:
+    """A node graph that is torn down after the test."""
+    nodes = Graph()
+    try:
+        yield nodes
+    finally:
+        nodes.stop()
+
+
+def wait_until(condition, timeout: float, spin=None, what: str = "condition") -> None:
+    """Poll ``condition()`` (spinning ``spin()`` between polls) until true or fail after ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout} s waiting for {what}")
+        if spin is not None:
+            spin()
+        else:
+            time.sleep(0.05)

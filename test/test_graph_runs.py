@@ -1,0 +1,112 @@
+"""Whole runs through the bringup script, as a user starts them (graph tests)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from imp_ros.bag.reader import joint_states_arrays, topic_counts
+from imp_ros.bag.typestore import make_typestore
+
+REPO = Path(__file__).resolve().parents[1]
+BRINGUP = [sys.executable, str(REPO / "bringup" / "bringup.py")]
+
+
+def _node_pids_of(bag: Path) -> list[int]:
+    """PIDs of node processes still running for the run writing ``bag`` (same domain, any imp_ros node)."""
+    domain = os.environ["ROS_DOMAIN_ID"].encode()
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes()
+            environ = (entry / "environ").read_bytes()
+        except OSError:
+            continue
+        if b"imp_ros.nodes." in cmdline and b"ROS_DOMAIN_ID=" + domain + b"\0" in environ:
+            pids.append(int(entry.name))
+    return pids
+
+
+@pytest.mark.graph
+def test_default_scenario_reaches_every_target_and_records_a_readable_bag(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    result = subprocess.run([*BRINGUP, "--scenario", "default", "--record", str(run), "--fast", "--timeout", "240"],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["outcome"] == "reached"
+    assert all(t["reached"] for t in summary["targets"]) and len(summary["targets"]) == 3
+    times = [t["time_s"] for t in summary["targets"]]
+    assert times == sorted(times)
+    assert 0.5 < summary["path_length_m"] < 1.2
+    assert 0.0 < summary["max_tool_speed_mps"] < 0.1
+    assert Path(summary["bag"]) == run / "bag"
+    assert (run / "plot.png").stat().st_size > 10_000
+    counts = topic_counts(run / "bag")
+    for topic in ("/joint_states", "/clock", "/joint_command", "/planner/force", "/planner/status", "/ground_truth/objects"):
+        assert counts.get(topic, 0) > 0, f"{topic} missing from the bag: {counts}"
+    stamps, positions, _, _ = joint_states_arrays(run / "bag")
+    periods = np.diff(stamps)
+    assert np.median(periods) == pytest.approx(0.002, abs=1e-6)
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert rate == pytest.approx(500.0, rel=0.01)
+    assert positions.shape[1] == 6 and np.all(np.isfinite(positions))
+
+
+@pytest.mark.graph
+def test_bad_scenario_file_gets_a_clear_error_and_starts_nothing(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("objects:\n  - {name: c1, x: 1.5, y: 0.0, kind: movable}\ntargets: [[0.6, 0.1]]\n")
+    result = subprocess.run([*BRINGUP, "--scenario", str(bad), "--record", str(tmp_path / "run")],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert str(bad) in result.stderr and "off the table" in result.stderr and "c1" in result.stderr
+    assert not (tmp_path / "run" / "bag").exists()
+
+
+@pytest.mark.graph
+def test_node_refuses_an_out_of_range_parameter_with_a_clear_message() -> None:
+    result = subprocess.run([sys.executable, "-m", "imp_ros.nodes.planner", "--ros-args", "-p", "attraction_gain:=-5.0"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "attraction_gain" in result.stderr and "out of range" in result.stderr
+
+
+@pytest.mark.graph
+def test_bringup_killed_by_sigkill_leaves_a_complete_bag_and_no_node_behind(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    bringup = subprocess.Popen([*BRINGUP, "--record", str(run), "--fast", "--no-plot"],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        assert bringup.stdout is not None
+        for line in bringup.stdout:
+            if "Recording /joint_states" in line or time.monotonic() > deadline:
+                break
+        time.sleep(3.0)
+        bringup.send_signal(signal.SIGKILL)
+        bringup.wait(10)
+    finally:
+        if bringup.poll() is None:
+            bringup.kill()
+    deadline = time.monotonic() + 20
+    while _node_pids_of(run / "bag") and time.monotonic() < deadline:
+        time.sleep(0.2)
+    leftover = _node_pids_of(run / "bag")
+    for pid in leftover:
+        os.kill(pid, signal.SIGKILL)
+    assert not leftover, "nodes outlived their bringup"
+    with AnyReader([run / "bag"], default_typestore=make_typestore()) as reader:
+        joint_states = [c for c in reader.connections if c.topic == "/joint_states"]
+        assert joint_states and sum(c.msgcount for c in joint_states) > 500

@@ -1,0 +1,141 @@
+"""Safety in the running graph: watchdog hold, NaN commands refused, a killed run's bag (graph tests)."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from conftest import Graph, node_spec, wait_until
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from imp_ros.bag.reader import joint_states_arrays
+from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.robot_config import load_robot_config
+
+pytestmark = pytest.mark.graph
+
+
+class Probe:
+    """The test's own node: watches joint states (tool speed by FK), diagnostics and planner commands."""
+
+    def __init__(self) -> None:
+        self.node = Node("test_probe")
+        self.robot = RobotModel(load_robot_config().tool)
+        self.speeds: list[tuple[float, float]] = []  # (sim time [s], planar tool speed [m/s])
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.last_force_stamp = -math.inf
+        self.node.create_subscription(JointState, "/joint_states", self._on_state, 100)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self.node.create_subscription(WrenchStamped, "/planner/force", self._on_force, 10)
+        self.force_pub = self.node.create_publisher(WrenchStamped, "/planner/force", 10)
+        self.command_pub = self.node.create_publisher(JointState, "/joint_command", 10)
+
+    def _on_state(self, msg: JointState) -> None:
+        _, velocity = self.robot.tool_motion(np.array(msg.position), np.array(msg.velocity))
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.speeds.append((stamp, float(np.linalg.norm(velocity[:2]))))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def _on_force(self, msg: WrenchStamped) -> None:
+        self.last_force_stamp = max(self.last_force_stamp, msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+
+    def spin(self, seconds: float = 0.05) -> None:
+        """Handle what arrived for ``seconds`` of wall time."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.01)
+
+    @property
+    def sim_time(self) -> float:
+        """Latest joint-state stamp [s]."""
+        return self.speeds[-1][0] if self.speeds else -math.inf
+
+
+@pytest.fixture
+def probe() -> Iterator[Probe]:
+    """An rclpy context and probe node for one test."""
+    rclpy.init()
+    probe = Probe()
+    try:
+        yield probe
+    finally:
+        probe.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _start_moving_graph(graph: Graph, probe: Probe, lockstep: bool) -> None:
+    graph.start(node_spec("fake_hardware", realtime=not lockstep))
+    graph.start(node_spec("controller", lockstep=lockstep))
+    graph.start(node_spec("planner"))
+    wait_until(lambda: probe.last_force_stamp > 1.0 and probe.speeds[-1][1] > 0.03, 60, probe.spin,
+               "the tool to cruise under planner commands")
+    graph.alive()
+
+
+@pytest.mark.parametrize("lockstep", [False, True], ids=["realtime", "lockstep"])
+def test_watchdog_holds_the_arm_when_the_planner_is_killed(graph: Graph, probe: Probe, lockstep: bool) -> None:
+    _start_moving_graph(graph, probe, lockstep)
+    planner = next(p for p in graph.processes if p.name == "planner")
+    planner.popen.send_signal(signal.SIGKILL)
+    planner.popen.wait(5)
+    probe.spin(0.3)
+    last_command = probe.last_force_stamp
+    wait_until(lambda: probe.sim_time > last_command + 0.5, 30, probe.spin, "0.5 s of sim time after the kill")
+    after = [s for t, s in probe.speeds if t >= last_command + 0.2]
+    assert after and max(after) < 1e-3, f"tool still moving at {max(after) * 1e3:.2f} mm/s 0.2 s after the last command"
+    wait_until(lambda: probe.diagnostics.get("controller", {}).get("holding") == "True", 5, probe.spin,
+               "the controller to report holding")
+    assert int(probe.diagnostics["controller"]["watchdog_holds"]) >= 1
+
+
+def test_nan_commands_are_refused_and_counted(graph: Graph, probe: Probe) -> None:
+    graph.start(node_spec("fake_hardware"))
+    graph.start(node_spec("controller"))
+    wait_until(lambda: len(probe.speeds) > 100, 60, probe.spin, "joint states")
+    wait_until(lambda: "controller" in probe.diagnostics, 10, probe.spin, "controller diagnostics")
+    bad = WrenchStamped()
+    bad.wrench.force.x = float("nan")
+    bad.wrench.force.y = 1.0
+    sec = probe.sim_time
+    bad.header.stamp.sec, bad.header.stamp.nanosec = int(sec), int((sec % 1) * 1e9)
+    wrong = JointState(name=[], effort=[float("inf")] * 6)
+    for _ in range(3):
+        probe.force_pub.publish(bad)
+        probe.command_pub.publish(wrong)
+        probe.spin(0.1)
+    wait_until(lambda: int(probe.diagnostics["controller"]["rejected_commands"]) >= 3, 10, probe.spin,
+               "the controller to count the NaN forces")
+    wait_until(lambda: int(probe.diagnostics.get("fake_hardware", {}).get("rejected_commands", 0)) >= 3, 10,
+               probe.spin, "the fake hardware to count the inf efforts")
+    assert probe.diagnostics["controller"]["holding"] == "True"
+    assert max(s for _, s in probe.speeds[-200:]) < 1e-3
+    graph.alive()
+
+
+def test_recorder_killed_midway_leaves_a_readable_bag(graph: Graph, probe: Probe, tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    _start_moving_graph(graph, probe, lockstep=True)
+    recorder = graph.start(node_spec("recorder", output=str(bag), use_sim_time=True))
+    wait_until(lambda: (bag / "metadata.yaml").exists(), 30, probe.spin, "the first checkpoint")
+    start_wall, start_sim = time.monotonic(), probe.sim_time
+    probe.spin(4.0)
+    sim_per_wall = (probe.sim_time - start_sim) / (time.monotonic() - start_wall)
+    recorder.popen.send_signal(signal.SIGKILL)
+    recorder.popen.wait(5)
+    killed_at = probe.sim_time
+    stamps, _, _, _ = joint_states_arrays(bag)
+    assert stamps.size > 100
+    lost = killed_at - stamps[-1]
+    assert lost <= sim_per_wall * 1.0 + 0.3, f"lost {lost:.2f} s of sim time ({sim_per_wall:.2f} sim s per wall s)"
