@@ -18,8 +18,6 @@ import signal
 import sys
 import threading
 from pathlib import Path
-from typing import Any
-
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
@@ -29,6 +27,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from imp_ros.bag.writer import BagWriteError, RunBagWriter
 
@@ -143,7 +142,7 @@ class RecorderNode(Node):
         if added:
             self.bag.checkpoint()
 
-    def subscribe(self, topic: str, msgtype: str, publishers: list[Any]) -> bool:
+    def subscribe(self, topic: str, msgtype: str, publishers: list[TopicEndpointInfo]) -> bool:
         """Add ``topic`` to the bag and subscribe to it, matching the publishers' QoS.
 
         Best effort if any publisher is best effort; transient local if all publishers are.
