@@ -71,6 +71,8 @@ class FakeHardware(Node):
         self.answered_stamp = -1.0
         self.rejected = 0
         self.brake_cycles = 0
+        self.overruns = 0
+        self.wall_start = time.monotonic()
         self.index = 0
 
     @property
@@ -103,7 +105,8 @@ class FakeHardware(Node):
             self.diag_pub.publish(
                 diagnostics(stamp, "fake_hardware", DiagnosticStatus.OK, "running",
                             {"sim_time": round(self.sim_time, 3), "rejected_commands": self.rejected,
-                             "brake_cycles": self.brake_cycles, "realtime": self.p["realtime"]})
+                             "brake_cycles": self.brake_cycles, "realtime": self.p["realtime"],
+                             "overruns": self.overruns, "wall_time": round(time.monotonic() - self.wall_start, 3)})
             )
 
     def publish_truth(self, stamp) -> None:
@@ -143,11 +146,13 @@ class FakeHardware(Node):
 
     def run(self, executor: SingleThreadedExecutor) -> None:
         """Main loop: publish, wait (lock-step) or pace (real time), command, step."""
-        start = time.monotonic()
+        start = self.wall_start = time.monotonic()
         while rclpy.ok():
             self.publish_state()
             if self.p["realtime"]:
                 deadline = start + (self.index + 1) * self.state_period
+                if time.monotonic() - deadline > self.state_period:
+                    self.overruns += 1  # more than one period behind the wall clock
                 while (remaining := deadline - time.monotonic()) > 0:
                     executor.spin_once(timeout_sec=remaining)
             else:

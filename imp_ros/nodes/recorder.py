@@ -35,7 +35,7 @@ NODE_NAME = 'recorder'
 DISCOVERY_PERIOD = 0.5  # s, steady clock
 DIAGNOSTICS_PERIOD = 1.0  # s, steady clock
 SPIN_TIMEOUT = 0.1  # s, longest delay between a stop signal and the start of the shutdown
-QUEUE_DEPTH = 100  # messages kept per subscription
+QUEUE_DEPTH = 1000  # messages kept per subscription: 2 s of joint states if the recorder falls behind
 ROS_INTERNAL_TOPICS = frozenset({'/rosout', '/parameter_events'})
 
 

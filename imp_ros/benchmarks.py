@@ -1,0 +1,125 @@
+"""Benchmarks that print numbers (``./imp bench``); results go to docs/BENCHMARKS.md.
+
+    sim      fake-hardware physics steps per second, headless, 10 objects (target ≥ 10× real time)
+    compute  controller and planner compute time per cycle, median and p99 (target p99 < 0.5 ms)
+    graph    the running graph in real time: planner period jitter p99 (target < 1.5 ms), fake-hardware
+             overruns and sim/wall ratio, recorder completeness
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from imp_ros.core.control.controller import ControllerParams, LowLevelController
+from imp_ros.core.control.inverse_kinematics import home_joint_positions
+from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.planning.planner import PlannerParams, ReactivePlanner
+from imp_ros.core.robot_config import load_robot_config
+from imp_ros.core.scenario import parse_scenario
+from imp_ros.paths import repo_root
+from imp_ros.sim.world import SimWorld
+
+
+def _percentiles(durations: list[float]) -> str:
+    values = np.array(durations) * 1e3
+    return f"median {np.median(values):.3f} ms, p99 {np.percentile(values, 99):.3f} ms, max {values.max():.3f} ms"
+
+
+def ten_object_scenario():
+    """Ten movable cylinders in two rows away from the arm, one target."""
+    config = load_robot_config()
+    objects = [{"name": f"c{i}", "x": 0.55 + 0.12 * (i % 5), "y": (-0.3 if i < 5 else 0.3), "kind": "movable"}
+               for i in range(10)]
+    return parse_scenario({"objects": objects, "targets": [[0.5, 0.0]]}, config.reach, "bench"), config
+
+
+def bench_sim(steps: int = 20000) -> None:
+    """Physics steps per second with the controller's torque command applied each step."""
+    scenario, config = ten_object_scenario()
+    robot = RobotModel(config.tool)
+    home = home_joint_positions(robot, config, 0.0)
+    world = SimWorld(scenario, config.tool, home)
+    world.command_torques(robot.gravity_torques(home))
+    start = time.perf_counter()
+    world.step(steps)
+    elapsed = time.perf_counter() - start
+    world.close()
+    rate = steps / elapsed
+    print(f"sim: {rate:,.0f} physics steps/s headless with 10 objects = {rate * world.time_step:.1f}x real time "
+          f"at {1 / world.time_step:.0f} Hz ({elapsed / steps * 1e6:.1f} us/step)")
+
+
+def bench_compute(cycles: int = 5000) -> None:
+    """Controller cycle (both modes) and planner tick (with its forward kinematics) on a moving arm."""
+    config = load_robot_config()
+    robot = RobotModel(config.tool)
+    home = home_joint_positions(robot, config, 0.0)
+    rng = np.random.default_rng(0)
+    states = [(home + rng.normal(0, 0.05, 6), rng.normal(0, 0.2, 6)) for _ in range(cycles)]
+    for mode in ("impedance", "admittance"):
+        controller = LowLevelController(robot, ControllerParams(mode=mode), home)
+        durations = []
+        for i, (q, v) in enumerate(states):
+            controller.set_planar_force(np.array([5.0, 1.0]), i * 0.002)
+            controller.set_delta_v(np.array([0.001, 0.0]), i * 0.002)
+            start = time.perf_counter()
+            controller.compute(q, v, i * 0.002)
+            durations.append(time.perf_counter() - start)
+        print(f"controller ({mode}) cycle: {_percentiles(durations)}")
+    planner = ReactivePlanner(PlannerParams(), np.array([[0.7, 0.2], [0.4, -0.2]]), 0.005)
+    durations = []
+    for i, (q, v) in enumerate(states):
+        start = time.perf_counter()
+        position, velocity = robot.tool_motion(q, v)
+        planner.tick(position[:2], velocity[:2], i * 0.01)
+        durations.append(time.perf_counter() - start)
+    print(f"planner tick (FK + fields): {_percentiles(durations)}")
+
+
+def bench_graph(scenario: str = "default") -> None:
+    """Run the default scenario in real time through the bringup and read the nodes' own timing from the bag."""
+    from imp_ros.bag.reader import joint_states_arrays, read_topic
+
+    with tempfile.TemporaryDirectory() as folder:
+        run = Path(folder) / "run"
+        wall = time.monotonic()
+        subprocess.run([sys.executable, str(repo_root() / "bringup" / "bringup.py"), "--scenario", scenario,
+                        "--record", str(run), "--no-plot", "--timeout", "300"], check=False,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        wall = time.monotonic() - wall
+        bag = run / "bag"
+        latest: dict[str, dict[str, str]] = {}
+        for _, msg in read_topic(bag, "/diagnostics"):
+            for status in msg.status:
+                latest[status.name.split(":")[0]] = {kv.key: kv.value for kv in status.values}
+        stamps, _, _, _ = joint_states_arrays(bag)
+    planner, hardware, controller = latest.get("planner", {}), latest.get("fake_hardware", {}), latest.get("controller", {})
+    print(f"graph: planner period jitter median {planner.get('period_jitter_median_ms')} ms, "
+          f"p99 {planner.get('period_jitter_p99_ms')} ms (last 2000 ticks); planner tick p99 "
+          f"{planner.get('compute_p99_ms')} ms; controller cycle p99 {controller.get('compute_p99_ms')} ms")
+    sim, fh_wall = float(hardware.get("sim_time", "nan")), float(hardware.get("wall_time", "nan"))
+    print(f"graph: fake hardware sim/wall {sim / fh_wall:.3f}, overruns {hardware.get('overruns')}, "
+          f"brake cycles {hardware.get('brake_cycles')}; run wall time {wall:.1f} s")
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    print(f"graph: /joint_states in the bag at {rate:.1f} Hz ({len(stamps)} messages over {stamps[-1] - stamps[0]:.1f} s)")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the chosen benchmarks."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--only", default="sim,compute,graph", help="comma-separated subset of sim,compute,graph")
+    chosen = parser.parse_args(argv).only.split(",")
+    for name, bench in (("sim", bench_sim), ("compute", bench_compute), ("graph", bench_graph)):
+        if name in chosen:
+            bench()
+
+
+if __name__ == "__main__":
+    main()
