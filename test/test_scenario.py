@@ -4,6 +4,7 @@ names the problem and the file (imp_ros.core.scenario)."""
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -217,3 +218,28 @@ def test_file_that_is_not_utf8_text_is_refused_as_scenario_error(tmp_path: Path)
     path = tmp_path / "binary.yaml"
     path.write_bytes(b"\xff\xfe\xfa targets: [[0.6, 0.1]]\n")
     refusal(path)
+
+
+# --- the documentation matches the schema -----------------------------------------------------
+
+DOC = paths.repo_root() / "docs" / "scenarios.md"
+
+
+def test_the_docs_schema_tables_list_exactly_the_schema_keys():
+    from imp_ros.core.scenario import _OBJECT_KEYS, _TABLE_KEYS, _TOP_KEYS
+
+    text = DOC.read_text(encoding="utf-8")
+    schema = text[text.index("## Schema") : text.index("## Validation rules")]
+    first_cells = [line.split("|")[1] for line in schema.splitlines() if line.startswith("| `")]
+    documented = {name for cell in first_cells for name in re.findall(r"`([a-z_]+)`", cell)}
+    keys = _TOP_KEYS | _TABLE_KEYS | _OBJECT_KEYS
+    assert keys - documented == set(), "schema keys without a row in the docs"
+    assert documented - keys == set(), "documented keys the schema does not know"
+
+
+def test_yaml_example_in_the_docs_validates():
+    text = DOC.read_text(encoding="utf-8")
+    examples = [block.split("```")[0] for block in text.split("```yaml\n")[1:]]
+    assert examples, "the docs hold a YAML example"
+    for example in examples:
+        parse_scenario(yaml.safe_load(example), REACH, source=f"{DOC.name} example")
