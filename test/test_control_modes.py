@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from imp_ros import paths
 from imp_ros.core.control.admittance import AdmittanceGains, admittance_velocities
 from imp_ros.core.control.controller import CONTROL_MODES, ControllerParams
 from imp_ros.core.control.impedance import ImpedanceGains, impedance_torques
@@ -20,8 +21,6 @@ from imp_ros.core.planning.planner import PlannerParams
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario, parse_scenario
 from imp_ros.sim.episode import EpisodeTrace, run_episode
-
-from imp_ros import paths
 
 CONFIG = load_robot_config()
 PLANNER = PlannerParams()
