@@ -79,7 +79,7 @@ def _start_moving_graph(graph: Graph, probe: Probe, lockstep: bool) -> None:
     graph.start(node_spec("fake_hardware", realtime=not lockstep))
     graph.start(node_spec("controller", lockstep=lockstep))
     graph.start(node_spec("planner"))
-    wait_until(lambda: probe.last_force_stamp > 1.0 and probe.speeds[-1][1] > 0.03, 60, probe.spin,
+    wait_until(lambda: probe.last_force_stamp > 1.0 and bool(probe.speeds) and probe.speeds[-1][1] > 0.03, 60, probe.spin,
                "the tool to cruise under planner commands")
     graph.alive()
 
@@ -128,7 +128,8 @@ def test_recorder_killed_midway_leaves_a_readable_bag(graph: Graph, probe: Probe
     bag = tmp_path / "bag"
     _start_moving_graph(graph, probe, lockstep=True)
     recorder = graph.start(node_spec("recorder", output=str(bag), use_sim_time=True))
-    wait_until(lambda: (bag / "metadata.yaml").exists(), 30, probe.spin, "the first checkpoint")
+    wait_until(lambda: any("Recording /joint_states" in line for line in recorder.tail(50)), 30, probe.spin,
+               "the recorder to subscribe to /joint_states")
     start_wall, start_sim = time.monotonic(), probe.sim_time
     probe.spin(4.0)
     sim_per_wall = (probe.sim_time - start_sim) / (time.monotonic() - start_wall)

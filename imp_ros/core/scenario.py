@@ -86,11 +86,17 @@ _OBJECT_KEYS = {"name", "x", "y", "kind", "radius", "height", "mass", "friction"
 
 
 def _number(value: Any, where: str, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
-    if positive and value <= 0:
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond the float range
+        raise ScenarioError(f"{where}: expected a finite number, got an integer of {value.bit_length()} bits") from None
+    if not math.isfinite(number):
+        raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
+    if positive and number <= 0:
         raise ScenarioError(f"{where}: must be > 0, got {value!r}")
-    return float(value)
+    return number
 
 
 def _pair(value: Any, where: str, positive: bool = False) -> tuple[float, float]:
@@ -209,9 +215,13 @@ def load_scenario(path: Path, reach: Reach) -> Scenario:
     """Read and validate a scenario YAML file."""
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text())
+        text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise ScenarioError(f"{path}: cannot read scenario: {error.strerror}") from None
-    except yaml.YAMLError as error:
+    except UnicodeDecodeError as error:
+        raise ScenarioError(f"{path}: not UTF-8 text: {error.reason} at byte {error.start}") from None
+    try:
+        raw = yaml.safe_load(text)
+    except (yaml.YAMLError, ValueError) as error:  # ValueError: an int literal of more than 4300 digits
         raise ScenarioError(f"{path}: not valid YAML: {error}") from None
     return parse_scenario(raw, reach, source=str(path))

@@ -56,6 +56,13 @@ def run_episode(
     controls_per_plan = max(1, round(planner_params.period / control_period))
     limit = scenario.time_limit if time_limit is None else time_limit
     times, positions, tilts, holding = [], [], [], []
+
+    def record(time: float, state, held: bool) -> None:
+        times.append(time)
+        positions.append(state.tool_position)
+        tilts.append(tool_tilt(state.tool_rotation))
+        holding.append(held)
+
     cycle = 0
     try:
         while world.time < limit:
@@ -65,6 +72,7 @@ def run_episode(
                 state = robot.state(q, v)
                 plan = planner.tick(state.tool_position[:2], state.tool_velocity[:2], time)
                 if plan.done:
+                    record(time, state, controller.holding)
                     break
                 if controller_params.mode == "impedance":
                     controller.set_planar_force(plan.force, time)
@@ -76,10 +84,7 @@ def run_episode(
             else:
                 world.command_velocities(command.velocity)
             world.step(steps_per_control)
-            times.append(time)
-            positions.append(command.state.tool_position)
-            tilts.append(tool_tilt(command.state.tool_rotation))
-            holding.append(command.holding)
+            record(time, command.state, command.holding)
             cycle += 1
     finally:
         world.close()

@@ -53,7 +53,7 @@ def admittance_velocities(
     task_velocity = np.concatenate((planar, gains.hold_rate * error))
     jac = task_jacobian(state)
     pinv = damped_pseudo_inverse(jac, gains.damping)
-    null_projector = np.eye(state.joint_positions.size) - pinv @ jac
+    null_projector = np.eye(state.joint_positions.size) - np.linalg.pinv(jac) @ jac  # exact projector: no task leak
     posture_velocity = gains.posture_rate * (posture - state.joint_positions)
     return pinv @ task_velocity + null_projector @ posture_velocity
 
