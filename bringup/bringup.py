@@ -176,10 +176,7 @@ def report(run_dir: Path, bag: Path, scenario: Scenario, outcome: str, reason: s
         print(f"[bringup] no bag was written at {bag}", file=sys.stderr)
         return 1
     trace = trace_from_bag(bag, RobotModel(load_robot_config().tool))
-    summary = summarize(trace, scenario, outcome if outcome != "reached" else "failed", bag,
-                        {"reason": reason, "mode": mode})
-    if outcome == "failed":
-        summary["outcome"] = "failed"
+    summary = summarize(trace, scenario, outcome, bag, {"reason": reason, "mode": mode})
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps({k: summary[k] for k in ("outcome", "path_length_m", "max_tool_speed_mps",
                                               "max_contact_force_n")}), flush=True)

@@ -21,6 +21,7 @@ from imp_ros.core.planning.planner import PlannerParams, ReactivePlanner
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.robot_description import JOINT_NAMES, robot_urdf_text
 from imp_ros.core.scenario import parse_scenario
+from imp_ros.sim.episode import apply_command, send_plan
 from imp_ros.sim.world import SimWorld
 
 CONFIG = load_robot_config()
@@ -211,17 +212,10 @@ def cruise_then_silence(mode: str) -> dict[str, np.ndarray]:
             if cycle % controls_per_plan == 0 and time < SILENCE_AT - 1e-9:
                 state = ROBOT.state(q, v)
                 plan = planner.tick(state.tool_position[:2], state.tool_velocity[:2], time)
-                if mode == "impedance":
-                    ctl.set_planar_force(plan.force, time)
-                else:
-                    ctl.set_delta_v(plan.delta_v, time)
+                send_plan(ctl, plan, time)
             command = ctl.compute(q, v, time)
-            if command.effort is not None:
-                world.command_torques(command.effort)
-                commands.append(command.effort)
-            else:
-                world.command_velocities(command.velocity)
-                commands.append(command.velocity)
+            apply_command(world, command)
+            commands.append(command.effort if command.effort is not None else command.velocity)
             world.step(round(CONTROL_PERIOD / PHYSICS_STEP))
             times.append(time)
             speeds.append(np.linalg.norm(command.state.tool_velocity))

@@ -77,12 +77,26 @@ def trace_from_bag(bag: Path, robot: RobotModel) -> RunTrace:
     return RunTrace(stamps, tool, speeds, force, start, end)
 
 
+def final_outcome(run_outcome: str, all_reached: bool) -> str:
+    """The run's outcome checked against ground truth.
+
+    A run that failed (a node died) or was aborted stays so. Otherwise it is ``reached`` when the
+    tool really reached every target; a run the planner reported as reached but the ground truth
+    does not confirm has ``failed``; a timeout stays a timeout.
+    """
+    if run_outcome not in OUTCOMES:
+        raise ValueError(f"outcome must be one of {OUTCOMES}, got {run_outcome!r}")
+    if run_outcome in ("failed", "aborted"):
+        return run_outcome
+    if all_reached:
+        return "reached"
+    return "failed" if run_outcome == "reached" else run_outcome
+
+
 def summarize(
-    trace: RunTrace, scenario: Scenario, outcome_if_unreached: str, bag: Path, extra: dict[str, Any] | None = None
+    trace: RunTrace, scenario: Scenario, run_outcome: str, bag: Path, extra: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The summary dictionary; ``outcome`` is ``reached`` when every target was, else ``outcome_if_unreached``."""
-    if outcome_if_unreached not in OUTCOMES:
-        raise ValueError(f"outcome must be one of {OUTCOMES}, got {outcome_if_unreached!r}")
+    """The summary dictionary; ``outcome`` is ``final_outcome(run_outcome, every target reached)``."""
     targets = np.array(scenario.targets)
     if trace.times.size:
         reach = target_reach_times(trace.times, trace.tool_positions, targets, scenario.target_tolerance)
@@ -91,7 +105,7 @@ def summarize(
     all_reached = all(math.isfinite(t) for t in reach)
     max_force = max(trace.contact_force.values(), default=0.0)
     summary: dict[str, Any] = {
-        "outcome": "reached" if all_reached and outcome_if_unreached != "aborted" else outcome_if_unreached,
+        "outcome": final_outcome(run_outcome, all_reached),
         "scenario": scenario.source,
         "targets": [
             {"position": list(t), "reached": math.isfinite(r), "time_s": r if math.isfinite(r) else None}

@@ -79,28 +79,35 @@ class NodeProcess:
         """Its last output lines."""
         return self._lines[-lines:]
 
-    def stop(self, timeout: float) -> int:
-        """SIGINT, then SIGKILL after ``timeout`` [s]; returns the exit status."""
+    def interrupt(self) -> None:
+        """Send SIGINT if it is still running."""
         if self.popen.poll() is None:
             self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait()
+
+    def wait_or_kill(self, timeout: float) -> int:
+        """Wait up to ``timeout`` [s] for it to end, then SIGKILL its group; returns the exit status."""
+        try:
+            self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+            self.popen.wait()
         self._reader.join(timeout=2.0)
         return self.popen.returncode
+
+    def stop(self, timeout: float) -> int:
+        """SIGINT, then SIGKILL after ``timeout`` [s]; returns the exit status."""
+        self.interrupt()
+        return self.wait_or_kill(timeout)
 
 
 def stop_all(processes: list[NodeProcess], last: set[str], timeout: float = 5.0) -> None:
     """Stop every process, those named in ``last`` (the recorder) after all the others."""
     first = [p for p in processes if p.name not in last]
     for process in first:
-        if process.exit_code() is None:
-            process.popen.send_signal(signal.SIGINT)
+        process.interrupt()
     deadline = time.monotonic() + timeout
     for process in first:
-        process.stop(max(0.1, deadline - time.monotonic()))
+        process.wait_or_kill(max(0.1, deadline - time.monotonic()))
     for process in processes:
         if process.name in last:
             process.stop(2 * timeout)

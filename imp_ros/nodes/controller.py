@@ -75,13 +75,14 @@ class ControllerNode(Node):
             self.create_subscription(WrenchStamped, "/planner/force", self.on_force, 10)
         else:
             self.create_subscription(TwistStamped, "/planner/delta_v", self.on_delta_v, 10)
-        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.05, self.check_pending, clock=self.steady)
-        self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self.check_pending, clock=steady)
+        self.create_timer(1.0, self.publish_diagnostics, clock=steady)
         self.timer = CycleTimer()
         self.last_planner_stamp = -math.inf
         self.planner_alive = True
-        self.pending: tuple[JointState, float] | None = None
+        self.joint_names = list(self.robot.joint_names)
+        self.pending: JointState | None = None  # lock-step: the state waiting for its planner command
         self.pending_since = 0.0
         self.last_state_stamp = -math.inf
         self.last_command: JointState | None = None
@@ -91,10 +92,8 @@ class ControllerNode(Node):
     def _planner_command(self, stamp: float) -> None:
         self.last_planner_stamp = max(self.last_planner_stamp, stamp)
         self.planner_alive = True
-        if self.pending is not None and self.last_planner_stamp >= self.pending[1] - 1e-7:
-            state, _ = self.pending
-            self.pending = None
-            self.process(state)
+        if self.pending is not None and self.last_planner_stamp >= to_seconds(self.pending.header.stamp) - 1e-7:
+            self.release_pending()
 
     def on_force(self, msg: WrenchStamped) -> None:
         """F* from the planner (x, y used)."""
@@ -129,7 +128,7 @@ class ControllerNode(Node):
             and self._is_planner_tick(stamp)
             and self.last_planner_stamp < stamp - 1e-7
         ):
-            self.pending = (msg, stamp)
+            self.pending = msg
             self.pending_since = time.monotonic()
             return
         self.process(msg)
@@ -139,21 +138,24 @@ class ControllerNode(Node):
         if self.pending is not None and time.monotonic() - self.pending_since > self.p["lockstep_timeout"]:
             self.planner_alive = False
             self.get_logger().warning("planner silent: no longer waiting for it in lock-step")
-            state, _ = self.pending
-            self.pending = None
-            self.process(state)
+            self.release_pending()
+
+    def release_pending(self) -> None:
+        """Run the control cycle of the state that waited for the planner."""
+        state, self.pending = self.pending, None
+        self.process(state)
 
     def process(self, msg: JointState) -> None:
         """Run the control law on one state and publish the command."""
         n = self.robot.dof
         q = vector_or_none(msg.position, n)
         v = vector_or_none(msg.velocity, n)
-        if q is None or v is None or list(msg.name) != list(self.robot.joint_names):
+        if q is None or v is None or list(msg.name) != self.joint_names:
             self.bad_states += 1
             return
         with self.timer:
             command = self.controller.compute(q, v, to_seconds(msg.header.stamp))
-        out = JointState(name=list(self.robot.joint_names))
+        out = JointState(name=self.joint_names)
         out.header.stamp = msg.header.stamp
         if command.effort is not None:
             out.effort = command.effort.tolist()

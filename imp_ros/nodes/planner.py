@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -68,7 +69,7 @@ class PlannerNode(Node):
         self.ticks_per_status = max(1, int(round(p["rate"] / p["status_rate"])))
         self.tick_count = 0
         self.timer = CycleTimer()
-        self.tick_walls: list[float] = []
+        self.tick_walls: deque[float] = deque(maxlen=2000)  # wall time [s] of the latest ticks
         self.bad_states = 0
         self.last_active = -1
 
@@ -119,12 +120,11 @@ class PlannerNode(Node):
         """Tick compute time and wall-clock period jitter on /diagnostics."""
         values: dict[str, object] = {"ticks": self.tick_count, "bad_joint_states": self.bad_states,
                                      "active_target": self.planner.active_target, **self.timer.summary()}
-        walls = np.array(self.tick_walls[-2000:])
+        walls = np.fromiter(self.tick_walls, float)
         if walls.size > 2:
             jitter = np.abs(np.diff(walls) - self.period) * 1e3
             values.update(period_jitter_median_ms=round(float(np.median(jitter)), 4),
                           period_jitter_p99_ms=round(float(np.percentile(jitter, 99)), 4))
-        self.tick_walls = self.tick_walls[-2000:]
         self.diag_pub.publish(diagnostics(self.get_clock().now().to_msg(), "planner", DiagnosticStatus.OK,
                                           "planning", values))
 

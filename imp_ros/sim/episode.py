@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from imp_ros.core.control.controller import ControllerParams, LowLevelController
+from imp_ros.core.control.controller import ControllerParams, JointCommand, LowLevelController
 from imp_ros.core.control.inverse_kinematics import home_joint_positions, tool_tilt
 from imp_ros.core.control.robot_model import RobotModel
-from imp_ros.core.planning.planner import PlannerParams, ReactivePlanner
+from imp_ros.core.planning.planner import PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.robot_config import RobotConfig
 from imp_ros.core.scenario import Scenario
 from imp_ros.sim.world import SimWorld
@@ -35,6 +35,22 @@ class EpisodeTrace:
     def all_reached(self) -> bool:
         """Whether every target was reached."""
         return bool(np.all(np.isfinite(self.reached_times)))
+
+
+def send_plan(controller: LowLevelController, plan: PlannerOutput, time: float) -> None:
+    """Hand the planner's output to the controller: F* in impedance mode, Δv in admittance mode."""
+    if controller.params.mode == "impedance":
+        controller.set_planar_force(plan.force, time)
+    else:
+        controller.set_delta_v(plan.delta_v, time)
+
+
+def apply_command(world: SimWorld, command: JointCommand) -> None:
+    """Send the controller's joint command to the simulated arm (efforts or velocities)."""
+    if command.effort is not None:
+        world.command_torques(command.effort)
+    else:
+        world.command_velocities(command.velocity)
 
 
 def run_episode(
@@ -69,20 +85,14 @@ def run_episode(
             time = cycle * control_period
             q, v, _ = world.joint_state()
             if cycle % controls_per_plan == 0:
-                state = robot.state(q, v)
-                plan = planner.tick(state.tool_position[:2], state.tool_velocity[:2], time)
+                position, velocity = robot.tool_motion(q, v)
+                plan = planner.tick(position[:2], velocity[:2], time)
                 if plan.done:
-                    record(time, state, controller.holding)
+                    record(time, robot.state(q, v), controller.holding)
                     break
-                if controller_params.mode == "impedance":
-                    controller.set_planar_force(plan.force, time)
-                else:
-                    controller.set_delta_v(plan.delta_v, time)
+                send_plan(controller, plan, time)
             command = controller.compute(q, v, time)
-            if command.effort is not None:
-                world.command_torques(command.effort)
-            else:
-                world.command_velocities(command.velocity)
+            apply_command(world, command)
             world.step(steps_per_control)
             record(time, command.state, command.holding)
             cycle += 1

@@ -19,6 +19,11 @@ import pinocchio as pin
 from imp_ros.core.robot_description import JOINT_NAMES, TOOL_TIP_FRAME, ToolSpec, robot_urdf_text
 
 
+def _symmetric(upper: np.ndarray) -> np.ndarray:
+    """Full symmetric matrix from Pinocchio's upper-triangular M."""
+    return np.triu(upper) + np.triu(upper, 1).T
+
+
 @dataclass(frozen=True)
 class RobotState:
     """Everything the control laws need about the arm at one instant (all in the world frame)."""
@@ -63,8 +68,6 @@ class RobotModel:
         jac = pin.getFrameJacobian(model, data, self.tool_frame, pin.LOCAL_WORLD_ALIGNED)
         placement = data.oMf[self.tool_frame]
         twist = jac @ v
-        mass = data.M.copy()
-        mass = np.triu(mass) + np.triu(mass, 1).T
         return RobotState(
             joint_positions=np.array(q, dtype=float),
             joint_velocities=np.array(v, dtype=float),
@@ -73,7 +76,7 @@ class RobotModel:
             tool_velocity=twist[:3],
             tool_angular_velocity=twist[3:],
             jacobian=jac.copy(),
-            mass_matrix=mass,
+            mass_matrix=_symmetric(data.M),
             nonlinear_effects=data.nle.copy(),
         )
 
@@ -83,8 +86,7 @@ class RobotModel:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) [kg·m²], full symmetric."""
-        mass = pin.crba(self.model, self.data, q)
-        return np.triu(mass) + np.triu(mass, 1).T
+        return _symmetric(pin.crba(self.model, self.data, q))
 
     def tool_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics: tool tip position [m] and rotation matrix."""
