@@ -1,4 +1,4 @@
-"""The ROS-free part of the package never imports rclpy nor the nodes: imp_ros/core, imp_ros/sim,
+"""The ROS-free part of the package never imports rclpy nor the nodes: imp_ros/core, imp_ros/sim, imp_ros/drivers,
 imp_ros/paths.py and the bag modules that work without ROS (typestore, writer, reader).
 
 Checked twice: statically (ast over every file, so a guarded or lazy import is caught too) and
@@ -22,7 +22,7 @@ import pytest
 from imp_ros import paths
 
 ROOT = paths.repo_root()
-ROS_FREE_TREES = ("imp_ros/core", "imp_ros/sim")
+ROS_FREE_TREES = ("imp_ros/core", "imp_ros/sim", "imp_ros/drivers")
 ROS_FREE_FILES = ("imp_ros/paths.py", "imp_ros/bag/typestore.py", "imp_ros/bag/writer.py", "imp_ros/bag/reader.py")
 FORBIDDEN = ("rclpy", "imp_ros.nodes")
 

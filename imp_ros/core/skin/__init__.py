@@ -1,0 +1,1 @@
+"""TacSuit e-skin: taxel layout, wire protocol codec, calibration and time alignment (no rclpy)."""
