@@ -1,0 +1,167 @@
+"""Device clock → ROS time: an online estimate of offset and drift, so a frame is stamped when it was sensed.
+
+Model: a frame sensed at device time d [s] was sensed at ROS time t = d (1 + drift) + offset and
+arrives at a = t + L, with latency L ≥ L_0 ≥ 0 (jittery, now and then large). The points
+(d, a − d) therefore lie above the line d·drift + offset + L_0, and the ones that had the least
+latency lie on it: the estimator fits that lower envelope (the linear-programming clock-skew
+estimate of Moon, Skelly and Towsley, 1999). L_0, which no receiver can observe, is the configured
+``transport_latency``; with it 0 the stamps are late by the true minimum latency.
+
+Cheap per frame: each update only keeps the least a − d of the current bin (``bin_width`` s of
+device time). When a bin closes, its minimum joins a sliding window (``window`` s) of bin minima and
+the line is refit: the lower convex hull of those ~window / bin_width points, and its edge under
+their mean device time, which is the line below every point with the least total gap to them
+(robust to bins of congested traffic, which only lie higher).
+
+Before the window spans ``min_span`` s (``ready`` false) the estimate is drift 0 and the least
+a − d seen since the (re)start. A device clock that goes backwards (a restart) or jumps forward by
+more than ``max_jump`` s beyond the arrival-time step starts the estimate afresh (counted in
+``resets``); non-finite inputs are ignored (counted in ``ignored``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+
+class AlignmentError(ValueError):
+    """A bad parameter, or a conversion the estimator cannot make (no sample yet, non-finite time)."""
+
+
+def lower_envelope(xs: list[float], ys: list[float]) -> tuple[float, float]:
+    """(intercept, slope) of the line below all points (xs ascending) with the least summed gap to them.
+
+    Maximises intercept + slope·mean(xs) under y_i ≥ intercept + slope·x_i: the edge of the lower
+    convex hull above mean(xs). Needs at least two distinct xs.
+    """
+    hull: list[tuple[float, float]] = []
+    for point in zip(xs, ys):
+        while len(hull) >= 2:
+            (x0, y0), (x1, y1) = hull[-2], hull[-1]
+            if (x1 - x0) * (point[1] - y0) - (y1 - y0) * (point[0] - x0) > 0.0:
+                break  # strictly convex turn: hull[-1] stays
+            hull.pop()
+        hull.append(point)
+    mean = sum(xs) / len(xs)
+    edge = next((k for k in range(len(hull) - 1) if hull[k + 1][0] >= mean), len(hull) - 2)
+    (x0, y0), (x1, y1) = hull[edge], hull[edge + 1]
+    slope = (y1 - y0) / (x1 - x0)
+    return y0 - slope * x0, slope
+
+
+class ClockAlignment:
+    """Online map from device time [s] to ROS time [s]: t = d (1 + drift) + offset.
+
+    ``update`` costs a few comparisons; each ``bin_width`` of device time one refit over the
+    window's bin minima (tens of points).
+    """
+
+    def __init__(
+        self,
+        window: float = 20.0,
+        bin_width: float = 0.5,
+        min_span: float = 2.0,
+        max_jump: float = 1.0,
+        transport_latency: float = 0.0,
+    ) -> None:
+        """window, bin_width, min_span, max_jump: s of device time; transport_latency L_0 ≥ 0 [s]."""
+        spans = (("window", window), ("bin_width", bin_width), ("min_span", min_span), ("max_jump", max_jump))
+        for name, value in spans:
+            if not (math.isfinite(value) and value > 0.0):
+                raise AlignmentError(f"{name}: expected a finite time > 0 s, got {value!r}")
+        if not (math.isfinite(transport_latency) and transport_latency >= 0.0):
+            raise AlignmentError(f"transport_latency: expected a finite time >= 0 s, got {transport_latency!r}")
+        if not bin_width * 2 <= min_span <= window:
+            raise AlignmentError(
+                f"expected 2 bin_width <= min_span <= window, "
+                f"got bin_width {bin_width}, min_span {min_span}, window {window}"
+            )
+        self.window = window
+        self.bin_width = bin_width
+        self.min_span = min_span
+        self.max_jump = max_jump
+        self.transport_latency = transport_latency
+        self.resets = 0
+        self.ignored = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every sample (the counters stay)."""
+        self._origin: tuple[float, float] | None = None  # (d0, a0), the first sample: x = d − d0, y = a − a0 − x
+        self._last: tuple[float, float] = (0.0, 0.0)  # (d, a) of the latest sample
+        self._bins: deque[tuple[float, float]] = deque()  # (x, y) of each closed bin's least y
+        self._bin_start = 0.0  # x where the open bin began
+        self._bin_min = (0.0, math.inf)  # (x, y) with the least y in the open bin
+        self._least_y = math.inf
+        self._line = (0.0, 0.0)  # (intercept, slope) of y against x once ready
+        self._ready = False
+
+    def update(self, device_time: float, arrival_time: float) -> None:
+        """Add one frame: its device timestamp and its arrival time on the ROS clock [s]."""
+        if not (math.isfinite(device_time) and math.isfinite(arrival_time)):
+            self.ignored += 1
+            return
+        if self._origin is not None:
+            last_d, last_a = self._last
+            if device_time < last_d or (device_time - last_d) - (arrival_time - last_a) > self.max_jump:
+                self.resets += 1
+                self.reset()
+        if self._origin is None:
+            self._origin = (device_time, arrival_time)
+        self._last = (device_time, arrival_time)
+        x = device_time - self._origin[0]
+        y = (arrival_time - self._origin[1]) - x
+        if x - self._bin_start >= self.bin_width:
+            self._close_bin()
+            self._bin_start = x
+        if y < self._bin_min[1]:
+            self._bin_min = (x, y)
+        self._least_y = min(self._least_y, y)
+
+    def _close_bin(self) -> None:
+        """Move the open bin's minimum into the window and refit the envelope when it spans min_span."""
+        if math.isfinite(self._bin_min[1]):
+            self._bins.append(self._bin_min)
+        self._bin_min = (0.0, math.inf)
+        while self._bins and self._bins[-1][0] - self._bins[0][0] > self.window:
+            self._bins.popleft()
+        self._ready = len(self._bins) >= 2 and self._bins[-1][0] - self._bins[0][0] >= self.min_span
+        if self._ready:
+            xs, ys = zip(*self._bins)
+            self._line = lower_envelope(list(xs), list(ys))
+
+    @property
+    def ready(self) -> bool:
+        """Whether the bin minima span ``min_span``: offset and drift come from the envelope fit."""
+        return self._ready
+
+    def _intercept_slope(self) -> tuple[float, float]:
+        return self._line if self._ready else (self._least_y, 0.0)
+
+    @property
+    def drift(self) -> float:
+        """Relative rate error of the device clock (1e-6 = 1 ppm); 0 until ready, NaN before any sample."""
+        return math.nan if self._origin is None else self._intercept_slope()[1]
+
+    @property
+    def offset(self) -> float:
+        """ROS time [s] at device time 0 of the model t = d (1 + drift) + offset; NaN before any sample."""
+        if self._origin is None:
+            return math.nan
+        intercept, slope = self._intercept_slope()
+        d0, a0 = self._origin
+        return a0 + intercept - d0 * (1.0 + slope) - self.transport_latency
+
+    def to_ros(self, device_time: float) -> float:
+        """ROS time [s] at which a frame stamped ``device_time`` [s] was sensed.
+
+        Raises AlignmentError before the first sample or for a non-finite ``device_time``.
+        """
+        if self._origin is None:
+            raise AlignmentError("to_ros: no sample yet, the device clock is unknown")
+        if not math.isfinite(device_time):
+            raise AlignmentError(f"to_ros: expected a finite device time, got {device_time!r}")
+        intercept, slope = self._intercept_slope()
+        x = device_time - self._origin[0]
+        return self._origin[1] + x * (1.0 + slope) + intercept - self.transport_latency
