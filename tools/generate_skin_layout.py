@@ -19,10 +19,13 @@ link, every vector in that link's frame:
     axis              cylinder, hull: the axis; disc: the outward normal (normalised here)
     radius [m]        cylinder: its radius; disc: the radius of the outer ring
     length [m]        cylinder, hull: the axial extent; rings sit at the centres of `rings` equal
-                      slices of it
+                      slices of it (so none at the very ends)
     rings, per_ring   number of rings, taxels per ring (a disc adds one taxel at its centre)
-    angle_offset_deg  [deg] rotation of every ring about the axis (default 0), from the link axis
-                      (x, then y, then z) least aligned with the patch axis
+    angle_deg         [deg] direction of the middle of each ring (default 0), about the axis from
+                      the link axis (x, then y, then z) least aligned with the patch axis
+    arc_deg           [deg] angular width of each ring (default 360); per_ring taxels sit at the
+                      centres of equal slices of it. Less than 360 leaves out the side that faces
+                      the neighbouring link across a joint
     proximity_range, force_range   optional, override the defaults
 
 ``cylinder`` puts the taxels on an analytic cylinder (the probe tool is one in the URDF). ``hull``

@@ -1,5 +1,6 @@
 # TacSuit e-skin patches: the input of tools/generate_skin_layout.py, which writes config/skin/layout.yaml.
 # Every vector is in the patch link's URDF frame; lengths in m, forces in N, angles in degrees.
+# Surfaces were read off the UR5 collision meshes (example-robot-data); `hull` patches snap onto them.
 # Shapes and parameters are documented in tools/generate_skin_layout.py. Taxel ids are 1000·block + k:
 # never reuse or renumber a block, the calibration file is keyed by these ids.
 defaults:
@@ -23,7 +24,9 @@ patches:
     axis: [0.0, 0.0, 1.0]
     length: 0.085
     rings: 3
-    per_ring: 12
+    per_ring: 8
+    angle_deg: 90         # centred on +y: the -y face sits against the forearm's wrist-1 housing
+    arc_deg: 240
   - name: wrist_2         # the wrist-3 motor housing, about wrist_2_link's y axis
     block: 3
     link: wrist_2_link
@@ -32,7 +35,9 @@ patches:
     axis: [0.0, 1.0, 0.0]
     length: 0.09
     rings: 3
-    per_ring: 12
+    per_ring: 8
+    angle_deg: 270        # centred on +z (e2 = y × x = -z): the -z face sits against wrist_1_link
+    arc_deg: 240
   - name: wrist_3         # the flange housing, about wrist_3_link's y axis
     block: 4
     link: wrist_3_link

@@ -47,6 +47,20 @@ class SkinLayout:
     proximity_range: np.ndarray  # (N,) m
     force_range: np.ndarray  # (N,) N
 
+    def __post_init__(self) -> None:
+        count = len(self.ids)
+        shapes = {
+            "ids": (np.shape(self.ids), (count,)),
+            "links": ((len(self.links),), (count,)),
+            "positions": (np.shape(self.positions), (count, 3)),
+            "normals": (np.shape(self.normals), (count, 3)),
+            "proximity_range": (np.shape(self.proximity_range), (count,)),
+            "force_range": (np.shape(self.force_range), (count,)),
+        }
+        wrong = [f"{name} has shape {got}, expected {want}" for name, (got, want) in shapes.items() if got != want]
+        if wrong:
+            raise LayoutError(f"skin layout of {count} taxels: " + "; ".join(wrong))
+
     @property
     def count(self) -> int:
         """Number of taxels N."""

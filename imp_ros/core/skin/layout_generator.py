@@ -1,19 +1,23 @@
 """Taxel placement on skin patches: the generator behind ``config/skin/layout.yaml``.
 
-A patch is a regular grid of taxels on one link, described in that link's frame J:
+A patch is a regular grid of taxels on one link, described in that link's frame J. Around the
+axis a, per_ring taxels sit at the centres of equal slices of an arc of width `arc` centred on
+`angle`: θ_j = angle + arc·((j + ½)/per_ring − ½), measured from e₁, the link axis (x, then y,
+then z) least aligned with a, made orthogonal to a, towards e₂ = a × e₁. An arc short of 2π
+leaves out the side of a link that faces its neighbour across a joint.
 
     cylinder   rings × per_ring taxels on the side of the cylinder (center c, unit axis a, radius r,
-               axial extent `length`); ring k sits at s_k = ((k + ½)/rings − ½)·length along a,
-               taxel j at angle θ_j = angle_offset + 2πj/per_ring about a; normal = radial direction.
-    hull       the same grid of rays (from the axis point c + s_k a, along the radial direction),
-               each ray ending where it leaves the convex hull of the link's collision mesh — the
-               surface PyBullet collides with; normal = that hull facet's outward normal.
-    disc       one taxel at the centre c, then `rings` rings of per_ring taxels at radii r·k/rings
-               on the plane through c normal to a; normal = a.
+               axial extent `length`): ring k at s_k = ((k + ½)/rings − ½)·length along a, taxel
+               (k, j) at c + s_k a + r u_j, u_j = cos θ_j e₁ + sin θ_j e₂; normal u_j.
+    hull       the same grid of rays c + s_k a + t u_j (t ≥ 0), each taxel where its ray leaves the
+               convex hull of the link's collision mesh — the surface PyBullet collides with (its
+               contact surface lies 1 mm further out, the collision margin); normal = that hull
+               facet's outward normal.
+    disc       one taxel at the centre c, then `rings` rings of per_ring taxels at radii r·k/rings,
+               at c + r_k u_j on the plane through c normal to a; normal a.
 
-Angles are measured from e₁, the link axis (x, then y, then z) least aligned with a, made
-orthogonal to a; e₂ = a × e₁. Taxel k of the patch with id block b gets id 1000·b + k, counted
-ring by ring (the disc's centre first), so ids stay stable when patches are added or reordered.
+Taxel k of the patch with id block b gets id 1000·b + k, counted ring by ring (the disc's centre
+first), so ids stay stable when other patches are added or reordered.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ _SHAPE_KEYS = {
     "disc": {"center", "axis", "radius", "rings", "per_ring"},
 }
 _COMMON_KEYS = {"name", "block", "link", "shape"}
-_OPTIONAL_KEYS = {"angle_offset_deg", "proximity_range", "force_range"}
+_OPTIONAL_KEYS = {"angle_deg", "arc_deg", "proximity_range", "force_range"}
 _RANGE_KEYS = ("proximity_range", "force_range")
 _STL_HEADER = 84  # bytes: 80 of text, then the uint32 triangle count
 _STL_TRIANGLE = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
@@ -68,7 +72,8 @@ class Patch:
     axis: np.ndarray  # (3,) unit
     rings: int
     per_ring: int
-    angle_offset: float  # rad
+    angle: float  # rad, middle of the arc
+    arc: float  # rad, in (0, 2π]
     proximity_range: float  # m
     force_range: float  # N
     radius: float | None = None  # m, cylinder and disc
@@ -144,11 +149,14 @@ def _parse_patch(raw: Any, index: int, defaults: dict[str, float], links: frozen
         axis=_unit(raw["axis"], f"{where}.axis"),
         rings=_count(raw["rings"], f"{where}.rings", 1, IDS_PER_BLOCK),
         per_ring=_count(raw["per_ring"], f"{where}.per_ring", 1, IDS_PER_BLOCK),
-        angle_offset=math.radians(_number(raw.get("angle_offset_deg", 0.0), f"{where}.angle_offset_deg")),
+        angle=math.radians(_number(raw.get("angle_deg", 0.0), f"{where}.angle_deg")),
+        arc=math.radians(_number(raw.get("arc_deg", 360.0), f"{where}.arc_deg", positive=True)),
         radius=_number(raw["radius"], f"{where}.radius", positive=True) if "radius" in raw else None,
         length=_number(raw["length"], f"{where}.length", positive=True) if "length" in raw else None,
         **ranges,
     )
+    if patch.arc > 2.0 * math.pi:
+        raise PatchError(f"{where}.arc_deg: must be at most 360, got {raw['arc_deg']!r}")
     if patch.count > IDS_PER_BLOCK:
         raise PatchError(f"{where}: {patch.count} taxels, more than the {IDS_PER_BLOCK} ids of a block")
     return patch
@@ -206,16 +214,20 @@ def read_binary_stl(path: Path) -> np.ndarray:
     return vertices
 
 
+def _floats(text: str) -> list[float]:
+    return [float(v) for v in text.split()]
+
+
 def collision_meshes(urdf_text: str) -> dict[str, Path]:
     """Link name → collision mesh file, for links whose only collision is an unscaled mesh at the link frame."""
     meshes: dict[str, Path] = {}
     for link in ElementTree.fromstring(urdf_text).iter("link"):
         collisions = link.findall("collision")
-        mesh = collisions[0].find("geometry/mesh") if len(collisions) == 1 else None
-        origin = collisions[0].find("origin") if len(collisions) == 1 else None
-        placed = origin is None or all(float(v) == 0.0 for key in ("xyz", "rpy") for v in origin.get(key, "0 0 0").split())
-        unscaled = mesh is not None and all(float(v) == 1.0 for v in mesh.get("scale", "1 1 1").split())
-        if mesh is not None and placed and unscaled:
+        if len(collisions) != 1 or (mesh := collisions[0].find("geometry/mesh")) is None:
+            continue
+        origin = collisions[0].find("origin")
+        at_link_frame = origin is None or not any(_floats(origin.get("xyz", "0 0 0")) + _floats(origin.get("rpy", "0 0 0")))
+        if at_link_frame and _floats(mesh.get("scale", "1 1 1")) == [1.0, 1.0, 1.0]:
             meshes[link.attrib["name"]] = Path(mesh.attrib["filename"])
     return meshes
 
@@ -245,7 +257,8 @@ def angular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _angles(patch: Patch) -> np.ndarray:
-    return patch.angle_offset + 2.0 * np.pi * np.arange(patch.per_ring) / patch.per_ring
+    """θ_j [rad]: centres of per_ring equal slices of the arc."""
+    return patch.angle + patch.arc * ((np.arange(patch.per_ring) + 0.5) / patch.per_ring - 0.5)
 
 
 def _directions(patch: Patch) -> np.ndarray:
