@@ -389,6 +389,11 @@ def test_hull_patch_whose_axis_leaves_the_link_is_refused():
         generate_layout(patches, link_hulls({"forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"}))
 
 
+def test_hull_patch_without_its_hull_is_refused():
+    with pytest.raises(MeshError, match="patch 'forearm': no collision hull of forearm_link"):
+        generate_layout(load_patches(PATCHES), {})
+
+
 def test_hull_patch_on_a_link_without_a_mesh_is_refused():
     with pytest.raises(MeshError, match=r"\['tool'\] have no single unscaled collision mesh"):
         link_hulls({"tool", "forearm_link"})

@@ -38,6 +38,7 @@ class JointStateHistory:
         self.wrong_size = 0  # samples refused: a joint count other than the first sample's
 
     def __len__(self) -> int:
+        """Number of samples held (at most ``capacity``)."""
         return min(self._added, self.capacity)
 
     def _window(self) -> slice:
@@ -48,7 +49,7 @@ class JointStateHistory:
         return slice(start, start + self.capacity)
 
     def add(self, stamp: float, positions: np.ndarray) -> bool:
-        """Store q [rad] measured at ``stamp`` [s]; False (and counted) when refused."""
+        """Store q [rad] (the robot model's joint order) measured at ``stamp`` [s]; False (and counted) when refused."""
         q = np.asarray(positions, dtype=float)
         expected = (q.size,) if self._positions is None else self._positions.shape[1:]
         if q.ndim != 1 or q.size == 0 or q.shape != expected:

@@ -25,4 +25,5 @@ def bench_kinematics(calls: int = 20000) -> dict[str, float]:
             kinematics.world_taxels(q)
         batches.append((time.perf_counter() - start) / len(configurations))
     per_call = float(np.median(batches))
-    return {"taxels": float(layout.count), "world_taxels_calls_per_s": 1.0 / per_call, "world_taxels_us": per_call * 1e6}
+    return {"taxels": float(layout.count), "world_taxels_calls_per_s": 1.0 / per_call,
+            "world_taxels_us": per_call * 1e6}

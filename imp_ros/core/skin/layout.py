@@ -79,35 +79,33 @@ def default_layout_path() -> Path:
     return paths.config_dir("skin/layout.yaml") / "skin" / "layout.yaml"
 
 
-def _number(value: Any, where: str) -> float:
+def finite_number(value: Any, where: str, error: type[ValueError] = LayoutError, positive: bool = False) -> float:
+    """``value`` as a float, else ``error`` naming ``where``: not a number, not finite, or (``positive``) ≤ 0."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise LayoutError(f"{where}: expected a finite number, got {value!r}")
+        raise error(f"{where}: expected a finite number, got {value!r}")
     try:
         number = float(value)
-    except OverflowError:
-        raise LayoutError(f"{where}: expected a finite number, got an integer of {value.bit_length()} bits") from None
+    except OverflowError:  # an int beyond the float range
+        raise error(f"{where}: expected a finite number, got an integer of {value.bit_length()} bits") from None
     if not math.isfinite(number):
-        raise LayoutError(f"{where}: expected a finite number, got {value!r}")
+        raise error(f"{where}: expected a finite number, got {value!r}")
+    if positive and number <= 0.0:
+        raise error(f"{where}: must be > 0, got {value!r}")
     return number
 
 
-def _positive(value: Any, where: str) -> float:
-    number = _number(value, where)
-    if number <= 0.0:
-        raise LayoutError(f"{where}: must be > 0, got {value!r}")
-    return number
-
-
-def _vector(value: Any, where: str) -> list[float]:
-    if not isinstance(value, list) or len(value) != 3:
-        raise LayoutError(f"{where}: expected a list of three numbers [x, y, z], got {value!r}")
-    return [_number(v, f"{where}[{axis}]") for axis, v in zip("xyz", value)]
-
-
-def _taxel_id(value: Any, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_ID:
-        raise LayoutError(f"{where}: expected an integer in [0, {MAX_ID}], got {value!r}")
+def integer_in(value: Any, where: str, low: int, high: int, error: type[ValueError] = LayoutError) -> int:
+    """``value`` if it is an integer in [low, high], else ``error`` naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise error(f"{where}: expected an integer in [{low}, {high}], got {value!r}")
     return value
+
+
+def vector3(value: Any, where: str, error: type[ValueError] = LayoutError) -> np.ndarray:
+    """``value`` (a list [x, y, z] of finite numbers) as a (3,) array, else ``error`` naming ``where``."""
+    if not isinstance(value, list) or len(value) != 3:
+        raise error(f"{where}: expected a list of three numbers [x, y, z], got {value!r}")
+    return np.array([finite_number(v, f"{where}[{axis}]", error) for axis, v in zip("xyz", value)])
 
 
 def _parse_taxel(raw: Any, index: int, known_links: frozenset[str]) -> tuple[Any, ...]:
@@ -118,22 +116,23 @@ def _parse_taxel(raw: Any, index: int, known_links: frozenset[str]) -> tuple[Any
     unknown = sorted(set(map(str, raw)) - set(TAXEL_KEYS))
     if missing or unknown:
         raise LayoutError(f"{where}: missing key(s) {missing}, unknown key(s) {unknown}; expected {list(TAXEL_KEYS)}")
-    taxel_id = _taxel_id(raw["id"], f"{where}.id")
+    taxel_id = integer_in(raw["id"], f"{where}.id", 0, MAX_ID)
     where = f"taxels[{index}] (id {taxel_id})"
     link = raw["link"]
     if link not in known_links:
-        raise LayoutError(f"{where}.link: {link!r} is not a link of the robot description; links: {sorted(known_links)}")
-    normal = _vector(raw["normal"], f"{where}.normal")
-    length = math.sqrt(sum(v * v for v in normal))
+        raise LayoutError(f"{where}.link: {link!r} is not a link of the robot description; "
+                          f"links: {sorted(known_links)}")
+    normal = vector3(raw["normal"], f"{where}.normal")
+    length = float(np.linalg.norm(normal))
     if abs(length - 1.0) > NORMAL_TOLERANCE:
         raise LayoutError(f"{where}.normal: must be a unit vector (within {NORMAL_TOLERANCE}), has length {length:.9g}")
     return (
         taxel_id,
         link,
-        _vector(raw["position"], f"{where}.position"),
+        vector3(raw["position"], f"{where}.position"),
         normal,
-        _positive(raw["proximity_range"], f"{where}.proximity_range"),
-        _positive(raw["force_range"], f"{where}.force_range"),
+        finite_number(raw["proximity_range"], f"{where}.proximity_range", positive=True),
+        finite_number(raw["force_range"], f"{where}.force_range", positive=True),
     )
 
 
@@ -202,6 +201,7 @@ def format_layout(layout: SkinLayout, header: str) -> str:
         lines.append(
             f"  - {{id: {int(layout.ids[i])}, link: {layout.links[i]}, "
             f"position: {_triple(layout.positions[i], 7)}, normal: {_triple(layout.normals[i], 9)}, "
-            f"proximity_range: {_decimal(layout.proximity_range[i], 6)}, force_range: {_decimal(layout.force_range[i], 6)}}}"
+            f"proximity_range: {_decimal(layout.proximity_range[i], 6)}, "
+            f"force_range: {_decimal(layout.force_range[i], 6)}}}"
         )
     return "\n".join(lines) + "\n"

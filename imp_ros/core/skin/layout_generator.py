@@ -34,7 +34,7 @@ import yaml
 from scipy.spatial import ConvexHull
 
 from imp_ros.core.robot_description import ToolSpec, robot_urdf_text
-from imp_ros.core.skin.layout import SkinLayout, robot_link_names
+from imp_ros.core.skin.layout import SkinLayout, finite_number, integer_in, robot_link_names, vector3
 
 SHAPES = ("cylinder", "hull", "disc")
 IDS_PER_BLOCK = 1000
@@ -87,29 +87,15 @@ class Patch:
 
 # --- the patch file ---------------------------------------------------------------------------
 def _number(value: Any, where: str, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise PatchError(f"{where}: expected a finite number, got {value!r}")
-    try:
-        number = float(value)
-    except OverflowError:  # an int beyond the float range
-        raise PatchError(f"{where}: expected a finite number, got an integer of {value.bit_length()} bits") from None
-    if not math.isfinite(number):
-        raise PatchError(f"{where}: expected a finite number, got {value!r}")
-    if positive and number <= 0:
-        raise PatchError(f"{where}: must be > 0, got {value!r}")
-    return number
+    return finite_number(value, where, PatchError, positive)
 
 
 def _count(value: Any, where: str, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise PatchError(f"{where}: expected an integer in [{low}, {high}], got {value!r}")
-    return value
+    return integer_in(value, where, low, high, PatchError)
 
 
 def _vector(value: Any, where: str) -> np.ndarray:
-    if not isinstance(value, list) or len(value) != 3:
-        raise PatchError(f"{where}: expected a list of three numbers [x, y, z], got {value!r}")
-    return np.array([_number(v, f"{where}[{axis}]") for axis, v in zip("xyz", value)])
+    return vector3(value, where, PatchError)
 
 
 def _unit(value: Any, where: str) -> np.ndarray:
@@ -176,7 +162,8 @@ def parse_patches(raw: Any, links: frozenset[str] | None = None) -> tuple[Patch,
     blocks: dict[int, str] = {}
     for patch in patches:
         if patch.block in blocks:
-            raise PatchError(f"patch {patch.name!r}: block {patch.block} is already used by patch {blocks[patch.block]!r}")
+            raise PatchError(f"patch {patch.name!r}: block {patch.block} is already used by patch "
+                             f"{blocks[patch.block]!r}")
         blocks[patch.block] = patch.name
     return patches
 
@@ -226,7 +213,8 @@ def collision_meshes(urdf_text: str) -> dict[str, Path]:
         if len(collisions) != 1 or (mesh := collisions[0].find("geometry/mesh")) is None:
             continue
         origin = collisions[0].find("origin")
-        at_link_frame = origin is None or not any(_floats(origin.get("xyz", "0 0 0")) + _floats(origin.get("rpy", "0 0 0")))
+        pose = "0 0 0 0 0 0" if origin is None else origin.get("xyz", "0 0 0") + " " + origin.get("rpy", "0 0 0")
+        at_link_frame = not any(_floats(pose))
         if at_link_frame and _floats(mesh.get("scale", "1 1 1")) == [1.0, 1.0, 1.0]:
             meshes[link.attrib["name"]] = Path(mesh.attrib["filename"])
     return meshes
@@ -249,7 +237,7 @@ def link_hulls(links: set[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 # --- placement --------------------------------------------------------------------------------
 def angular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(e₁, e₂): e₁ the link axis least aligned with the unit ``axis``, made orthogonal to it; e₂ = axis × e₁."""
+    """(e₁, e₂): e₁ the link axis least aligned with the unit ``axis``, orthogonalised; e₂ = axis × e₁."""
     first = np.eye(3)[int(np.argmin(np.abs(axis)))]
     e1 = first - (first @ axis) * axis
     e1 /= np.linalg.norm(e1)
@@ -295,8 +283,8 @@ def hull_taxels(patch: Patch, planes: tuple[np.ndarray, np.ndarray]) -> tuple[np
     outside = np.flatnonzero(depth.min(axis=1) < _INSIDE_MARGIN)
     if outside.size:
         k = int(outside[0])
-        raise PatchError(f"patch {patch.name!r}: ring {k // patch.per_ring} axis point {np.round(origins[k], 4).tolist()} "
-                         f"is not inside the collision hull of {patch.link}")
+        raise PatchError(f"patch {patch.name!r}: ring {k // patch.per_ring} axis point "
+                         f"{np.round(origins[k], 4).tolist()} is not inside the collision hull of {patch.link}")
     approach = directions @ normals.T
     with np.errstate(divide="ignore"):
         exits = np.where(approach > 1e-12, depth / approach, np.inf)
@@ -318,6 +306,8 @@ def place_patch(patch: Patch, hulls: dict[str, tuple[np.ndarray, np.ndarray]]) -
     if patch.shape == "cylinder":
         return cylinder_taxels(patch)
     if patch.shape == "hull":
+        if patch.link not in hulls:
+            raise MeshError(f"patch {patch.name!r}: no collision hull of {patch.link} to place its taxels on")
         return hull_taxels(patch, hulls[patch.link])
     return disc_taxels(patch)
 
@@ -326,7 +316,7 @@ def generate_layout(patches: tuple[Patch, ...], hulls: dict[str, tuple[np.ndarra
     """The layout of ``patches`` in their order; ``hulls`` holds the facets of every hull patch's link."""
     placed = [place_patch(patch, hulls) for patch in patches]
     return SkinLayout(
-        ids=np.concatenate([patch.block * IDS_PER_BLOCK + np.arange(patch.count) for patch in patches]).astype(np.uint32),
+        ids=np.concatenate([p.block * IDS_PER_BLOCK + np.arange(p.count, dtype=np.uint32) for p in patches]),
         links=tuple(patch.link for patch in patches for _ in range(patch.count)),
         positions=np.vstack([positions for positions, _ in placed]),
         normals=np.vstack([normals for _, normals in placed]),
