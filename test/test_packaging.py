@@ -34,7 +34,7 @@ def _msg_fields(path: Path) -> list[str]:
         if not line:
             continue
         parts = line.split()
-        if len(parts) >= 2 and '=' not in parts[1] and '=' not in parts[0]:
+        if len(parts) >= 2 and '=' not in line:  # `TYPE NAME=VALUE` / `TYPE NAME = VALUE` are constants
             fields.append(parts[1])
     return fields
 
