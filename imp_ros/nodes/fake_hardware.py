@@ -15,7 +15,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from imp_msgs.msg import ObjectStates
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -131,7 +131,7 @@ class FakeHardware(Node):
         else:
             self.world.command_velocities(command[1])
 
-    def wait_for_answer(self, executor: SingleThreadedExecutor) -> None:
+    def wait_for_answer(self, executor: Executor) -> None:
         """Lock-step: spin until the command answering the current state arrives; re-publish on timeout."""
         deadline = time.monotonic() + self.p["lockstep_timeout"]
         while rclpy.ok() and abs(self.answered_stamp - self.sim_time) > 1e-7:
@@ -144,7 +144,7 @@ class FakeHardware(Node):
         """Disconnect the physics."""
         self.world.close()
 
-    def run(self, executor: SingleThreadedExecutor) -> None:
+    def run(self, executor: Executor) -> None:
         """Main loop: publish, wait (lock-step) or pace (real time), command, step."""
         start = self.wall_start = time.monotonic()
         while rclpy.ok():

@@ -23,7 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -245,7 +245,7 @@ def main(args: list[str] | None = None) -> int:
         except (RecorderConfigError, InvalidParameterValueException) as err:
             rclpy.logging.get_logger(NODE_NAME).error(f'Not starting: {err}')
             return 2
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()  # see imp_ros.nodes.runner: spin_once only
         executor.add_node(node)
         try:
             while not stop.is_set() and rclpy.ok():

@@ -1,4 +1,11 @@
-"""The one ``main`` of every node: init, construct (refusing bad parameters or scenarios), spin, shut down."""
+"""The one ``main`` of every node: init, construct (refusing bad parameters or scenarios), spin, shut down.
+
+Nodes spin on rclpy's EventsExecutor (C++): at the graph's message rates (thousands per second on
+two cores) it costs about 2.4× less CPU per message than the SingleThreadedExecutor, which
+rebuilds its wait set on every call. Its ``spin()`` does not return on SIGINT (it busy-loops
+after the context shuts down), so every loop here is ``spin_once`` with a timeout, checking
+``rclpy.ok()``: SIGINT then arrives as KeyboardInterrupt, SIGTERM as ExternalShutdownException.
+"""
 
 from __future__ import annotations
 
@@ -6,15 +13,25 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from imp_ros.core.scenario import ScenarioError
 from imp_ros.nodes.params import ParameterError
 
 
-def run_node(name: str, factory: Callable[[], Node], spin: Callable[[Node, SingleThreadedExecutor], None] | None = None) -> None:
-    """Build the node with ``factory`` and spin it (or run ``spin(node, executor)``) until shutdown.
+SPIN_TIMEOUT = 0.1  # s, longest wait of one spin_once: bounds the reaction to a shutdown
+
+
+def spin_until_shutdown(node: Node, executor: Executor) -> None:
+    """Handle callbacks until the context shuts down."""
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+
+
+def run_node(name: str, factory: Callable[[], Node], spin: Callable[[Node, Executor], None] = spin_until_shutdown) -> None:
+    """Build the node with ``factory`` and run ``spin(node, executor)`` until shutdown.
 
     A ParameterError or ScenarioError at construction ends the process with status 2 and the
     reason on stderr. Ctrl-C/SIGTERM end it cleanly with status 0; ``close()`` of the node, if any, runs.
@@ -26,13 +43,10 @@ def run_node(name: str, factory: Callable[[], Node], spin: Callable[[Node, Singl
         print(f"[{name}] refused to start: {error}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         raise SystemExit(2) from None
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     executor.add_node(node)
     try:
-        if spin is None:
-            executor.spin()
-        else:
-            spin(node, executor)
+        spin(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
