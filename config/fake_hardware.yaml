@@ -9,3 +9,15 @@ fake_hardware:
     command_timeout: 0.05       # s sim, brakes engage without a fresh command
     ground_truth_rate: 100.0    # Hz, /ground_truth/objects
     gui: false
+    # Simulated TacSuit skin (imp_ros/sim/skin.py): frames of docs/tacsuit_protocol.md over UDP
+    skin: true
+    skin_rate: 200.0            # Hz, divides physics_rate
+    skin_host: 127.0.0.1        # the driver bridge's address
+    skin_port: 47000            # the driver bridge's udp_port
+    skin_layout: ""             # empty: config/skin/layout.yaml
+    skin_calibration: ""        # the device's true gains/offsets; empty: config/skin/calibration.yaml
+    skin_proximity_noise: 0.0005  # m, standard deviation
+    skin_force_noise: 0.01      # N, standard deviation
+    skin_clock_offset: 1000.0   # s, device clock at sim time 0
+    skin_clock_drift: 20.0      # ppm, device clock rate error
+    skin_seed: 0

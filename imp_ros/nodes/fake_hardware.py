@@ -3,6 +3,9 @@
 Publishes /clock, /joint_states (position, velocity, effort) at ``state_rate``, the objects' true
 poses on /ground_truth/objects (evaluation only) and /diagnostics. Takes joint effort or velocity
 commands on /joint_command (sensor_msgs/JointState, stamped with the state they answer).
+Stands in for the TacSuit skin controller too: at ``skin_rate`` it senses the simulated skin
+(imp_ros.sim.skin) and sends the frames of the wire protocol (docs/tacsuit_protocol.md) over UDP
+to ``skin_host:skin_port``, stamped with the device's own clock, as the real controller would.
 Paced to the wall clock by default; with ``realtime: false`` it steps in lock-step: each state
 waits for the command that answers it, so a run never depends on the machine's load.
 """
@@ -10,6 +13,7 @@ waits for the command that answers it, so a run never depends on the machine's l
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -25,9 +29,14 @@ from imp_ros.core.control.inverse_kinematics import home_joint_positions
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
+from imp_ros.core.skin.calibration import CalibrationError, default_calibration_path, load_calibration
+from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
+from imp_ros.core.skin.protocol import encode_frame
+from imp_ros.drivers.tacsuit_transport import UdpSender
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
+from imp_ros.sim.skin import DeviceClock, SimulatedSkin, SkinNoise
 from imp_ros.sim.world import SimWorld
 
 PARAMS = [
@@ -39,6 +48,17 @@ PARAMS = [
     Param("command_timeout", 0.05, "sim time [s] without a fresh command before the brakes engage", 0.001, 1.0),
     Param("ground_truth_rate", 100.0, "rate of /ground_truth/objects [Hz]", 1.0, 1000.0),
     Param("gui", False, "open a PyBullet window"),
+    Param("skin", True, "simulate the TacSuit skin and send its frames over UDP"),
+    Param("skin_rate", 200.0, "skin frames per second [Hz]; divides physics_rate", 1.0, 1000.0),
+    Param("skin_host", "127.0.0.1", "address the skin frames are sent to (the driver bridge)"),
+    Param("skin_port", 47000, "UDP port the skin frames are sent to", 1, 65535),
+    Param("skin_layout", "", "taxel layout file; empty: config/skin/layout.yaml"),
+    Param("skin_calibration", "", "the simulated device's true per-taxel gains and offsets; empty: config/skin/calibration.yaml"),
+    Param("skin_proximity_noise", 0.0005, "standard deviation of the sensed proximity [m]", 0.0, 0.05),
+    Param("skin_force_noise", 0.01, "standard deviation of the sensed force [N]", 0.0, 10.0),
+    Param("skin_clock_offset", 1000.0, "device clock reading at sim time 0 [s]", 0.0, 1.0e6),
+    Param("skin_clock_drift", 20.0, "device clock rate error [ppm]", -1000.0, 1000.0),
+    Param("skin_seed", 0, "seed of the skin noise", 0, 2**31 - 1),
 ]
 
 
@@ -60,6 +80,8 @@ class FakeHardware(Node):
         home = home_joint_positions(robot, config, scenario.table.height)
         self.world = SimWorld(scenario, config.tool, home, time_step=1.0 / p["physics_rate"], gui=p["gui"])
         self.joint_names = list(robot.joint_names)
+        self.skin, self.skin_sender, self.steps_per_skin_frame = self._make_skin(p)
+        self.physics_index = 0
         self.states_per_truth = max(1, int(round(p["state_rate"] / p["ground_truth_rate"])))
         self.states_per_diagnostic = int(round(p["state_rate"]))
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
@@ -74,6 +96,24 @@ class FakeHardware(Node):
         self.overruns = 0
         self.wall_start = time.monotonic()
         self.index = 0
+
+    def _make_skin(self, p: dict) -> tuple[SimulatedSkin | None, UdpSender | None, int]:
+        """The simulated skin, its UDP sender and the physics steps per frame (None, None, 0 when off)."""
+        if not p["skin"]:
+            return None, None, 0
+        steps = p["physics_rate"] / p["skin_rate"]
+        if abs(steps - round(steps)) > 1e-9:
+            raise ParameterError(f"skin_rate {p['skin_rate']} Hz must divide physics_rate {p['physics_rate']} Hz")
+        try:
+            layout = load_layout(Path(p["skin_layout"]) if p["skin_layout"] else default_layout_path())
+            calibration = load_calibration(Path(p["skin_calibration"]) if p["skin_calibration"]
+                                           else default_calibration_path())
+            skin = SimulatedSkin(self.world, layout, calibration,
+                                 SkinNoise(p["skin_proximity_noise"], p["skin_force_noise"]),
+                                 DeviceClock(p["skin_clock_offset"], p["skin_clock_drift"]), p["skin_seed"])
+        except (LayoutError, CalibrationError) as error:
+            raise ParameterError(f"skin: {error}") from None
+        return skin, UdpSender(p["skin_host"], p["skin_port"]), int(round(steps))
 
     @property
     def sim_time(self) -> float:
@@ -106,8 +146,16 @@ class FakeHardware(Node):
                 diagnostics(stamp, "fake_hardware", DiagnosticStatus.OK, "running",
                             {"sim_time": round(self.sim_time, 3), "rejected_commands": self.rejected,
                              "brake_cycles": self.brake_cycles, "realtime": self.p["realtime"],
-                             "overruns": self.overruns, "wall_time": round(time.monotonic() - self.wall_start, 3)})
+                             "overruns": self.overruns, "wall_time": round(time.monotonic() - self.wall_start, 3),
+                             **self.skin_diagnostics()})
             )
+
+    def skin_diagnostics(self) -> dict[str, object]:
+        """Frames sent and dropped by the simulated skin, contacts on links without taxels."""
+        if self.skin is None:
+            return {"skin": False}
+        return {"skin_frames_sent": self.skin_sender.sent, "skin_frames_dropped": self.skin_sender.dropped,
+                "skin_unsensed_contacts": self.skin.unsensed_contacts}
 
     def publish_truth(self, stamp) -> None:
         """Publish the objects' true poses and peak contact forces."""
@@ -140,8 +188,18 @@ class FakeHardware(Node):
                 self.publish_state()
                 deadline = time.monotonic() + self.p["lockstep_timeout"]
 
+    def step_physics(self) -> None:
+        """One state period of physics, sending a skin frame at each skin period."""
+        for _ in range(self.steps_per_state):
+            self.world.step()
+            self.physics_index += 1
+            if self.skin is not None and self.physics_index % self.steps_per_skin_frame == 0:
+                self.skin_sender.send(encode_frame(self.skin.sense()))
+
     def close(self) -> None:
-        """Disconnect the physics."""
+        """Close the skin link and disconnect the physics."""
+        if self.skin_sender is not None:
+            self.skin_sender.close()
         self.world.close()
 
     def run(self, executor: Executor) -> None:
@@ -158,7 +216,7 @@ class FakeHardware(Node):
             else:
                 self.wait_for_answer(executor)
             self.apply_command()
-            self.world.step(self.steps_per_state)
+            self.step_physics()
             self.index += 1
 
 

@@ -22,6 +22,9 @@ from imp_ros.core.robot_description import JOINT_NAMES, TOOL_TIP_FRAME, ToolSpec
 from imp_ros.core.scenario import ObjectSpec, Scenario
 
 TABLE_THICKNESS = 0.04  # m
+ARM_COLLISION_GROUP = 0b10  # the arm's links (Bullet's default puts static bodies in 0b10 too: all set here)
+ENVIRONMENT_COLLISION_GROUP = 0b01  # the table and the objects
+ENVIRONMENT_RAY_MASK = ENVIRONMENT_COLLISION_GROUP  # rays that see the table and objects, not the arm
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,7 @@ class SimWorld:
         )
         for link in range(-1, client.getNumJoints(self.robot)):
             client.changeDynamics(self.robot, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+            client.setCollisionFilterGroupMask(self.robot, link, ARM_COLLISION_GROUP, -1)  # still collides with all
         self.reset_robot(np.asarray(initial_joint_positions, dtype=float))
         self.table = self._add_table(scenario)
         self.specs = scenario.objects
@@ -78,13 +82,12 @@ class SimWorld:
     # --- construction -------------------------------------------------------------------------
     def _index_joints(self) -> tuple[list[int], int]:
         by_name: dict[str, int] = {}
-        tool_link = -1
+        self.link_indices: dict[str, int] = {}  # URDF link name → PyBullet link index (its parent joint's)
         for j in range(self.client.getNumJoints(self.robot)):
             info = self.client.getJointInfo(self.robot, j)
             by_name[info[1].decode()] = j
-            if info[12].decode() == TOOL_TIP_FRAME:
-                tool_link = j
-        return [by_name[name] for name in JOINT_NAMES], tool_link
+            self.link_indices[info[12].decode()] = j
+        return [by_name[name] for name in JOINT_NAMES], self.link_indices[TOOL_TIP_FRAME]
 
     def _add_table(self, scenario: Scenario) -> int:
         table = scenario.table
@@ -92,7 +95,9 @@ class SimWorld:
         shape = self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
         visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.6, 0.5, 1])
         position = [table.center[0], table.center[1], table.height - TABLE_THICKNESS / 2.0]
-        return self.client.createMultiBody(0.0, shape, visual, position)
+        table_body = self.client.createMultiBody(0.0, shape, visual, position)
+        self.client.setCollisionFilterGroupMask(table_body, -1, ENVIRONMENT_COLLISION_GROUP, -1)
+        return table_body
 
     def _add_object(self, obj: ObjectSpec, table_height: float) -> int:
         client = self.client
@@ -102,6 +107,7 @@ class SimWorld:
         mass = 0.0 if obj.kind == "fixed" else obj.mass
         body = client.createMultiBody(mass, shape, visual, [obj.x, obj.y, table_height + obj.height / 2.0])
         client.changeDynamics(body, -1, lateralFriction=obj.friction)
+        client.setCollisionFilterGroupMask(body, -1, ENVIRONMENT_COLLISION_GROUP, -1)
         return body
 
     # --- robot I/O ----------------------------------------------------------------------------
@@ -217,6 +223,30 @@ class SimWorld:
             radii=np.array([o.radius for o in self.specs]),
             contact_force=peak,
         )
+
+    # --- sensing ------------------------------------------------------------------------------
+    def environment_boxes(self) -> np.ndarray:
+        """Axis-aligned bounding boxes (k, 2, 3) [m] of the table and the objects: rows min, max corner."""
+        return np.array([self.client.getAABB(body) for body in (self.table, *self.bodies)], dtype=float)
+
+    def cast_rays(self, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First hit of each ray (k, 3) → (k, 3) [m] on the table or an object (the arm is transparent).
+
+        One batched PyBullet ray test. Returns the hit body ids (k,) (−1: no hit) and the hit
+        fractions (k,) of the way from start to end (1.0: no hit).
+        """
+        if len(starts) == 0:
+            return np.empty(0, dtype=int), np.empty(0)
+        hits = self.client.rayTestBatch(np.asarray(starts).tolist(), np.asarray(ends).tolist(),
+                                        collisionFilterMask=ENVIRONMENT_RAY_MASK)
+        return (np.fromiter((h[0] for h in hits), int, len(hits)),
+                np.fromiter((h[2] for h in hits), float, len(hits)))
+
+    def arm_contacts(self) -> list[tuple[int, np.ndarray, np.ndarray, float]]:
+        """Contact points of the arm with the table or an object: (PyBullet link index, point on the arm [m],
+        unit normal pointing from the arm into the other body, normal force [N] > 0)."""
+        return [(c[3], np.array(c[5]), -np.array(c[7]), c[9]) for c in self.client.getContactPoints(bodyA=self.robot)
+                if c[2] != self.robot and c[9] > 0.0]
 
     # --- model queries for validation ---------------------------------------------------------
     def mass_matrix(self, joint_positions: np.ndarray) -> np.ndarray:

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from imp_ros import paths
 from imp_ros.core.skin.protocol import PROXIMITY_NONE, RAW_MAX, raw_in_range
 
 NOMINAL_PROXIMITY_OFFSET = 40.0  # counts at contact
@@ -360,6 +361,11 @@ def parse_calibration(raw: Any) -> Calibration:
         raise CalibrationError("taxels: expected a non-empty list of taxels")
     columns = list(zip(*(_parse_row(row, i) for i, row in enumerate(rows))))
     return Calibration(np.array(columns[0], dtype=np.int64), *columns[1:])
+
+
+def default_calibration_path() -> Path:
+    """``config/skin/calibration.yaml`` (installed share or source tree)."""
+    return paths.config_dir("skin/calibration.yaml") / "skin" / "calibration.yaml"
 
 
 def load_calibration(path: Path) -> Calibration:
