@@ -58,7 +58,8 @@ def load_graph(path: Path) -> list[NodeSpec]:
     specs = []
     for entry in data["nodes"]:
         files = [str(REPO / f) for f in entry.get("params", [])]
-        specs.append(NodeSpec(name=entry["name"], module=entry["module"], param_files=files))
+        specs.append(NodeSpec(name=entry["name"], module=entry["module"], param_files=files,
+                              realtime_priority=int(entry.get("realtime_priority", 0)), nice=int(entry.get("nice", 0))))
     return specs
 
 
@@ -159,6 +160,9 @@ def main(argv: list[str]) -> int:
     try:
         for spec in specs:
             processes.append(NodeProcess(spec, env))
+            if processes[-1].scheduling_refused:
+                print(f"[bringup] {spec.name}: real-time priority {spec.realtime_priority} refused by the OS "
+                      "(needs CAP_SYS_NICE or RLIMIT_RTPRIO); running with normal scheduling", flush=True)
         outcome, reason = supervise(processes, scenario, args.timeout)
     except Interrupted:
         outcome, reason = "aborted", "interrupted"

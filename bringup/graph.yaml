@@ -1,15 +1,22 @@
 # The default node set of a run on the fake hardware. Each node: its Python module and parameter files
 # (relative to the repository root). The bringup adds the run's own overrides (scenario, mode, bag path).
+# Scheduling (optional): realtime_priority (SCHED_FIFO 1..99) for the hardware-to-planner loop, so
+# that a busy recorder cannot delay it; nice (-20..19) for best-effort nodes. Where the OS refuses a
+# real-time priority the bringup says so and the node runs with normal scheduling.
 nodes:
   - name: fake_hardware
     module: imp_ros.nodes.fake_hardware
     params: [config/fake_hardware.yaml]
+    realtime_priority: 30
   - name: controller
     module: imp_ros.nodes.controller
     params: [config/controller.yaml]
+    realtime_priority: 30
   - name: planner
     module: imp_ros.nodes.planner
     params: [config/planner.yaml]
+    realtime_priority: 20
   - name: recorder
     module: imp_ros.nodes.recorder
     params: [config/recorder.yaml]
+    nice: 5

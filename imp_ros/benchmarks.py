@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import argparse
+import resource
 import subprocess
 import sys
 import tempfile
@@ -90,10 +91,13 @@ def bench_graph(scenario: str = "default") -> None:
     with tempfile.TemporaryDirectory() as folder:
         run = Path(folder) / "run"
         wall = time.monotonic()
+        cpu_before = resource.getrusage(resource.RUSAGE_CHILDREN)
         subprocess.run([sys.executable, str(repo_root() / "bringup" / "bringup.py"), "--scenario", scenario,
                         "--record", str(run), "--no-plot", "--timeout", "300"], check=False,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wall = time.monotonic() - wall
+        cpu_after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (cpu_after.ru_utime - cpu_before.ru_utime) + (cpu_after.ru_stime - cpu_before.ru_stime)
         bag = run / "bag"
         latest: dict[str, dict[str, str]] = {}
         for _, msg in read_topic(bag, "/diagnostics"):
@@ -106,7 +110,8 @@ def bench_graph(scenario: str = "default") -> None:
           f"{planner.get('compute_p99_ms')} ms; controller cycle p99 {controller.get('compute_p99_ms')} ms")
     sim, fh_wall = float(hardware.get("sim_time", "nan")), float(hardware.get("wall_time", "nan"))
     print(f"graph: fake hardware sim/wall {sim / fh_wall:.3f}, overruns {hardware.get('overruns')}, "
-          f"brake cycles {hardware.get('brake_cycles')}; run wall time {wall:.1f} s")
+          f"brake cycles {hardware.get('brake_cycles')} (+{hardware.get('startup_brake_cycles')} before the "
+          f"first command); run wall time {wall:.1f} s, CPU {cpu / wall:.2f} cores")
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     print(f"graph: /joint_states in the bag at {rate:.1f} Hz ({len(stamps)} messages over {stamps[-1] - stamps[0]:.1f} s)")
 

@@ -3,6 +3,12 @@
 Each node is a separate Python process (``python -m <module> --ros-args ...``) in its own process
 group, with PR_SET_PDEATHSIG so that it receives SIGINT if the bringup itself dies (even by
 SIGKILL): the recorder then still closes its bag.
+
+Scheduling: a node may ask for a real-time priority (SCHED_FIFO, as ros2_control's controller
+manager does) or a nice value. Both are set in the child before exec, so every thread it starts
+(DDS included) inherits them. Where the OS refuses (no CAP_SYS_NICE, RLIMIT_RTPRIO 0) the node
+runs with normal scheduling and ``NodeProcess.scheduling_refused`` says so; the kernel's RT
+throttling (sched_rt_runtime_us, 95 % by default) keeps a runaway real-time node from freezing the machine.
 """
 
 from __future__ import annotations
@@ -14,16 +20,28 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TextIO
 
 _PR_SET_PDEATHSIG = 1
 
 
-def _die_with_parent() -> None:
-    """In the child, before exec: get SIGINT when the parent dies."""
-    libc = ctypes.CDLL("libc.so.6", use_errno=True)
-    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGINT)
+def _child_setup(realtime_priority: int, nice: int) -> Callable[[], None]:
+    """What the child runs before exec: SIGINT when the parent dies, then its scheduling (best effort)."""
+
+    def setup() -> None:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGINT)
+        try:
+            if realtime_priority:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(realtime_priority))
+            if nice:
+                os.nice(nice)
+        except OSError:
+            pass  # the parent sees the policy it got (NodeProcess.scheduling_refused)
+
+    return setup
 
 
 @dataclass
@@ -34,6 +52,14 @@ class NodeSpec:
     module: str
     param_files: list[str] = field(default_factory=list)
     overrides: dict[str, object] = field(default_factory=dict)
+    realtime_priority: int = 0  # SCHED_FIFO priority 1..99; 0: normal scheduling
+    nice: int = 0  # -20..19, for normal scheduling
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.realtime_priority <= 99:
+            raise ValueError(f"node {self.name}: realtime_priority {self.realtime_priority} outside 0..99")
+        if not -20 <= self.nice <= 19:
+            raise ValueError(f"node {self.name}: nice {self.nice} outside -20..19")
 
     def command(self) -> list[str]:
         """The argv that starts it."""
@@ -53,8 +79,9 @@ class NodeProcess:
         self.spec = spec
         self.popen = subprocess.Popen(
             spec.command(), env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            bufsize=1, start_new_session=True, preexec_fn=_die_with_parent,
+            bufsize=1, start_new_session=True, preexec_fn=_child_setup(spec.realtime_priority, spec.nice),
         )
+        self.scheduling_refused = self._scheduling_refused()
         self._log = log
         self._lines: list[str] = []
         self._reader = threading.Thread(target=self._copy_output, daemon=True)
@@ -65,6 +92,15 @@ class NodeProcess:
         for line in self.popen.stdout:
             self._lines.append(line.rstrip())
             print(f"[{self.spec.name}] {line.rstrip()}", file=self._log, flush=True)
+
+    def _scheduling_refused(self) -> bool:
+        """Whether the child runs without the real-time priority it asked for."""
+        if not self.spec.realtime_priority:
+            return False
+        try:
+            return os.sched_getscheduler(self.popen.pid) != os.SCHED_FIFO
+        except OSError:  # already gone
+            return False
 
     @property
     def name(self) -> str:

@@ -92,7 +92,8 @@ class FakeHardware(Node):
         self.command: tuple[str, np.ndarray, float] | None = None
         self.answered_stamp = -1.0
         self.rejected = 0
-        self.brake_cycles = 0
+        self.brake_cycles = 0  # stale command (the controller fell silent)
+        self.startup_brake_cycles = 0  # no command yet
         self.overruns = 0
         self.wall_start = time.monotonic()
         self.index = 0
@@ -145,7 +146,8 @@ class FakeHardware(Node):
             self.diag_pub.publish(
                 diagnostics(stamp, "fake_hardware", DiagnosticStatus.OK, "running",
                             {"sim_time": round(self.sim_time, 3), "rejected_commands": self.rejected,
-                             "brake_cycles": self.brake_cycles, "realtime": self.p["realtime"],
+                             "brake_cycles": self.brake_cycles, "startup_brake_cycles": self.startup_brake_cycles,
+                             "realtime": self.p["realtime"],
                              "overruns": self.overruns, "wall_time": round(time.monotonic() - self.wall_start, 3),
                              **self.skin_diagnostics()})
             )
@@ -169,9 +171,12 @@ class FakeHardware(Node):
         self.truth_pub.publish(msg)
 
     def apply_command(self) -> None:
-        """Apply the latest command unless it is stale, then the brakes."""
+        """Apply the latest command; the brakes while there is none yet or it is stale."""
         command = self.command
-        if command is None or self.sim_time - command[2] > self.p["command_timeout"]:
+        if command is None:
+            self.world.engage_brakes()  # no controller yet
+            self.startup_brake_cycles += 1
+        elif self.sim_time - command[2] > self.p["command_timeout"]:
             self.world.engage_brakes()
             self.brake_cycles += 1
         elif command[0] == "effort":
