@@ -2,6 +2,8 @@
 
     sim      fake-hardware physics steps per second, headless, 10 objects (target ≥ 10× real time)
     compute  controller and planner compute time per cycle, median and p99 (target p99 < 0.5 ms)
+    skin     frame codec (target ≥ 20,000 frames/s parsed, 256 taxels), taxel kinematics, clock
+             alignment, simulated skin cost per frame
     graph    the running graph in real time: planner period jitter p99 (target < 1.5 ms), fake-hardware
              overruns and sim/wall ratio, recorder completeness
 """
@@ -84,6 +86,37 @@ def bench_compute(cycles: int = 5000) -> None:
     print(f"planner tick (FK + fields): {_percentiles(durations)}")
 
 
+def bench_skin(frames: int = 1000) -> None:
+    """The skin's parts on one core: codec, kinematics, alignment, and the simulated skin in the fake hardware."""
+    from imp_ros.core.skin.alignment_benchmark import bench_time_alignment
+    from imp_ros.core.skin.calibration import default_calibration_path, load_calibration
+    from imp_ros.core.skin.codec_benchmark import bench_parse
+    from imp_ros.core.skin.kinematics_benchmark import bench_kinematics
+    from imp_ros.core.skin.layout import default_layout_path, load_layout
+    from imp_ros.sim.skin import SimulatedSkin
+
+    codec = bench_parse(taxels=256)
+    print(f"skin: codec, 256 taxels: decode {codec['decode_datagram_fps']:,.0f} frames/s (datagrams), "
+          f"{codec['feed_fps']:,.0f} frames/s (stream), encode {codec['encode_fps']:,.0f} frames/s")
+    kinematics = bench_kinematics()
+    print(f"skin: taxel kinematics, {kinematics['taxels']:.0f} taxels: {kinematics['world_taxels_us']:.1f} us per call")
+    clock = bench_time_alignment()
+    print(f"skin: clock alignment: update {clock['update_us_mean']:.1f} us mean, {clock['update_us_p99']:.1f} us p99; "
+          f"stamp error mean {clock['error_ms_mean']:.4f} ms, p99 {clock['error_ms_p99']:.4f} ms, "
+          f"max {clock['error_ms_max']:.4f} ms after 5 s")
+    scenario, config = ten_object_scenario()
+    robot = RobotModel(config.tool)
+    world = SimWorld(scenario, config.tool, home_joint_positions(robot, config, 0.0))
+    skin = SimulatedSkin(world, load_layout(default_layout_path()), load_calibration(default_calibration_path()))
+    durations = []
+    for _ in range(frames):
+        start = time.perf_counter()
+        skin.sense()
+        durations.append(time.perf_counter() - start)
+    world.close()
+    print(f"skin: simulated skin, {skin.layout.count} taxels, 10 objects, per frame: {_percentiles(durations)}")
+
+
 def bench_graph(scenario: str = "default") -> None:
     """Run the default scenario in real time through the bringup and read the nodes' own timing from the bag."""
     from imp_ros.bag.reader import joint_states_arrays, read_topic
@@ -119,9 +152,9 @@ def bench_graph(scenario: str = "default") -> None:
 def main(argv: list[str] | None = None) -> None:
     """Run the chosen benchmarks."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--only", default="sim,compute,graph", help="comma-separated subset of sim,compute,graph")
+    parser.add_argument("--only", default="sim,compute,skin,graph", help="comma-separated subset of sim,compute,skin,graph")
     chosen = parser.parse_args(argv).only.split(",")
-    for name, bench in (("sim", bench_sim), ("compute", bench_compute), ("graph", bench_graph)):
+    for name, bench in (("sim", bench_sim), ("compute", bench_compute), ("skin", bench_skin), ("graph", bench_graph)):
         if name in chosen:
             bench()
 
