@@ -16,6 +16,10 @@ nodes:
     module: imp_ros.nodes.planner
     params: [config/planner.yaml]
     realtime_priority: 20
+  - name: driver_bridge
+    module: imp_ros.nodes.driver_bridge
+    params: [config/driver_bridge.yaml]
+    realtime_priority: 20
   - name: recorder
     module: imp_ros.nodes.recorder
     params: [config/recorder.yaml]

@@ -4,7 +4,7 @@ driver_bridge:
     use_sim_time: true          # arrivals on the ROS clock, like the joint-state stamps (sim time in the graph)
     transport: udp              # udp | serial
     udp_host: 127.0.0.1         # udp: address to bind (0.0.0.0: every interface)
-    udp_port: 50500             # udp: port to bind; the skin controller sends one frame per datagram to it
+    udp_port: 47000             # udp: port to bind (the fake hardware's skin_port); the skin controller sends one frame per datagram to it
     serial_device: /dev/ttyUSB0 # serial: device path
     serial_baudrate: 921600     # serial: baud, 8N1
     layout: ""                  # skin layout file, "" = config/skin/layout.yaml

@@ -249,6 +249,7 @@ def test_console_scripts_declared():
         'imp_controller': 'imp_ros.nodes.controller:main',
         'imp_planner': 'imp_ros.nodes.planner:main',
         'imp_recorder': 'imp_ros.nodes.recorder:main',
+        'imp_driver_bridge': 'imp_ros.nodes.driver_bridge:main',
     }
 
 

@@ -24,6 +24,7 @@ from imp_ros.core.skin.taxel_stream import (
     StreamError,
     StreamParams,
     TaxelStream,
+    arrival_estimate,
     joint_index,
 )
 
@@ -147,6 +148,34 @@ def test_stamps_are_the_sensed_time_through_the_device_offset_and_drift(stream, 
     health = stream.health(T0 + 6.0)
     assert health.values["alignment_ready"] is True
     assert abs(health.values["alignment_drift_ppm"] - DRIFT * 1e6) < 1.0
+
+
+def test_arrival_estimate_is_the_later_of_the_clock_and_the_advanced_joint_state():
+    assert arrival_estimate(10.000, 10.002, 5.0, 5.0005) == pytest.approx(10.0025)  # sim time: the clock lags
+    assert arrival_estimate(10.010, 10.002, 5.0, 5.0005) == 10.010  # system time: the clock is later
+    assert arrival_estimate(10.000, -math.inf, -math.inf, 5.0) == 10.000  # no joint state yet
+    assert arrival_estimate(10.000, 10.002, -math.inf, 5.0) == 10.000  # its arrival time unknown
+
+
+def test_under_sim_time_a_lagging_clock_does_not_make_stamps_early(stream, layout, calibration):
+    """Sim time as in the graph: /clock and joint states every 2 ms, reaching the bridge 0.4 ms after the
+    UDP frame of the same instant; frames at 200 Hz sent with the state of their period's end. The node
+    clock read at a frame's arrival is then the previous tick, 2 ms old."""
+    device = Device(layout, calibration)
+    dds = 0.0004  # s, joint state / clock delivery after the frame's arrival
+    errors = []
+    for k in range(3000):  # 6 s at 2 ms
+        t = T0 + k * 0.002  # the state instant; frames sensed at 5 ms multiples are sent with it
+        wall = t + 10.0  # steady clock of this instant (any offset)
+        sensed = [s for s in (t - 0.001, t) if round(s * 1000) % 5 == 0]
+        for ts in sensed:
+            reading = stream.receive_datagram(device.frame(ts), t - 0.002, wall + LATENCY)  # clock: the previous tick
+            if reading is not None:
+                errors.append(reading.stamp - ts)
+        stream.add_joint_state(t, ROBOT_JOINTS, joints(t), wall + dds)
+    settled = np.abs(np.array(errors[-200:]))
+    assert len(errors) > 1100
+    assert settled.max() < dds + LATENCY + 1e-4, "stamps within the joint states' delivery time, not a /clock period"
 
 
 def test_world_positions_are_the_taxel_kinematics_at_the_interpolated_joint_state(stream, layout, calibration, robot):

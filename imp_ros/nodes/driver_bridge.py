@@ -17,8 +17,8 @@ when errors were counted in the last second, ERROR if the reader thread has ende
 
 Service ``~/tare`` (std_srvs/Trigger) re-zeroes the force offsets from the last ``tare_window`` s of
 frames (in memory, not in the file), or answers failure with the refusal's reason and taxel ids.
-Arrival times come from the node clock (sim time under use_sim_time: stamps then come out early by
-up to one /clock period, see the core's docstring). A transport that cannot be opened, a layout or a
+Arrival times come from the node clock, or the newest joint state when it is later (under sim time,
+see the core's ``arrival_estimate``). A transport that cannot be opened, a layout or a
 calibration that cannot be used stop the node at start (status 2) with the reason; a transport that
 fails later is counted (transport_errors), closed and reopened every second.
 """
@@ -40,10 +40,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from imp_ros import paths
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
-from imp_ros.core.skin.calibration import CalibrationError, TareRefused, load_calibration
+from imp_ros.core.skin.calibration import CalibrationError, TareRefused, default_calibration_path, load_calibration
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
 from imp_ros.core.skin.taxel_kinematics import KinematicsError
 from imp_ros.core.skin.taxel_stream import StreamParams, TaxelReading, TaxelStream
@@ -55,7 +54,7 @@ from imp_ros.nodes.runner import run_node
 PARAMS = [
     Param("transport", "udp", "how the skin controller's frames arrive", choices=("udp", "serial")),
     Param("udp_host", "127.0.0.1", "udp: address to bind (0.0.0.0: every interface)"),
-    Param("udp_port", 50500, "udp: port to bind", 1, 65535),
+    Param("udp_port", 47000, "udp: port to bind", 1, 65535),
     Param("serial_device", "/dev/ttyUSB0", "serial: device path"),
     Param("serial_baudrate", 921600, "serial: line rate [baud]", 1200, 12_000_000),
     Param("layout", "", "skin layout file ('' = config/skin/layout.yaml)"),
@@ -121,9 +120,8 @@ class DriverBridgeNode(Node):
             layout = load_layout(_config_file(p["layout"], default_layout_path()))
         except LayoutError as error:
             raise ParameterError(f"parameter 'layout': {error}") from None
-        default_calibration = paths.config_dir("skin/calibration.yaml") / "skin" / "calibration.yaml"
         try:
-            calibration = load_calibration(_config_file(p["calibration"], default_calibration))
+            calibration = load_calibration(_config_file(p["calibration"], default_calibration_path()))
         except CalibrationError as error:
             raise ParameterError(f"parameter 'calibration': {error}") from None
         params = StreamParams(stale_timeout=p["stale_timeout"], contact_force_threshold=p["contact_force_threshold"],
@@ -206,7 +204,7 @@ class DriverBridgeNode(Node):
     # --- executor callbacks ---------------------------------------------------------------------------
     def on_joint_state(self, msg: JointState) -> None:
         """Joint positions for the spatial mapping (bad ones are counted by the stream)."""
-        self.stream.add_joint_state(to_seconds(msg.header.stamp), msg.name, msg.position)
+        self.stream.add_joint_state(to_seconds(msg.header.stamp), msg.name, msg.position, time.monotonic())
 
     def publish_stale(self) -> None:
         """While stale: the last values, stale=True, status 0, and no contacts."""

@@ -82,6 +82,7 @@ class FakeHardware(Node):
         self.joint_names = list(robot.joint_names)
         self.skin, self.skin_sender, self.steps_per_skin_frame = self._make_skin(p)
         self.physics_index = 0
+        self.skin_frames: list[bytes] = []  # encoded frames waiting for the next state
         self.states_per_truth = max(1, int(round(p["state_rate"] / p["ground_truth_rate"])))
         self.states_per_diagnostic = int(round(p["state_rate"]))
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
@@ -140,6 +141,7 @@ class FakeHardware(Node):
         msg = JointState(name=self.joint_names, position=q.tolist(), velocity=v.tolist(), effort=effort.tolist())
         msg.header.stamp = stamp
         self.state_pub.publish(msg)
+        self.send_skin_frames()
         if self.index % self.states_per_truth == 0:
             self.publish_truth(stamp)
         if self.index % self.states_per_diagnostic == 0:
@@ -194,12 +196,19 @@ class FakeHardware(Node):
                 deadline = time.monotonic() + self.p["lockstep_timeout"]
 
     def step_physics(self) -> None:
-        """One state period of physics, sending a skin frame at each skin period."""
+        """One state period of physics, sensing a skin frame at each skin period (sent with the next state)."""
         for _ in range(self.steps_per_state):
             self.world.step()
             self.physics_index += 1
             if self.skin is not None and self.physics_index % self.steps_per_skin_frame == 0:
-                self.skin_sender.send(encode_frame(self.skin.sense()))
+                self.skin_frames.append(encode_frame(self.skin.sense()))
+
+    def send_skin_frames(self) -> None:
+        """Send the frames sensed since the previous state: after that state's /clock, so that a bridge
+        on sim time never receives a frame sensed later than its clock reads (modulo DDS delivery)."""
+        for frame in self.skin_frames:
+            self.skin_sender.send(frame)
+        self.skin_frames.clear()
 
     def close(self) -> None:
         """Close the skin link and disconnect the physics."""

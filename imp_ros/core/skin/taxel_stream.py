@@ -14,13 +14,16 @@ on received bytes):
    (f_i > contact_force_threshold), the bits of imp_msgs/TaxelArray
 
 Two clocks, both in seconds: ``arrival_time`` is the ROS clock at arrival (what device times are
-mapped onto; ≤ 0 means the clock has not started, e.g. sim time before the first /clock, and the
-frame is dropped, counted in ``no_clock``); ``steady_time`` is monotonic (staleness, tare window,
-latency), so a stopped simulation still makes the stream stale. Under sim time the ROS clock only
-advances at each /clock message: arrivals are quantised to its period (2 ms at 500 Hz), and the
-lower-envelope alignment carries up to that error (measured: stamps 2.2 ms early, one period plus
-transport_latency, when /clock reaches the bridge just after the frame); on system time the error
-is the estimator's (< 0.01 ms in ``alignment_benchmark``). On a serial line, ``transport_latency`` should include the
+mapped onto); ``steady_time`` is monotonic (staleness, tare window, latency), so a stopped
+simulation still makes the stream stale. Under sim time the ROS clock only advances at each /clock
+message, and a UDP frame usually arrives before the /clock message of its instant: the clock then
+lags by up to a period (2 ms at 500 Hz), which a lower-envelope fit takes as a negative latency
+(stamps 2 ms early, measured). So the arrival time used is ``arrival_estimate``: the later of the
+clock and the newest joint state's stamp advanced by the steady time since that state arrived. On
+system time the clock is the later one (a joint state is stamped before it arrives) and the error is
+the estimator's (< 0.01 ms in ``alignment_benchmark``); under sim time it is about the DDS delivery
+time of a joint state (a few tenths of a ms). An estimate ≤ 0 means no clock yet (sim time before
+the first /clock and joint state): the frame is dropped, counted in ``no_clock``. On a serial line, ``transport_latency`` should include the
 frame's wire time, 10 bits/byte × (22 + 5 N) bytes / baud rate (11.9 ms for 215 taxels at 921,600).
 
 Stale: no reading for longer than ``stale_timeout`` (the device silent, or no joint state for its
@@ -165,6 +168,16 @@ def joint_index(names: Sequence[str], joint_names: Sequence[str]) -> np.ndarray 
     return np.array([where[name] for name in joint_names])
 
 
+def arrival_estimate(clock_time: float, state_stamp: float, state_steady: float, steady_now: float) -> float:
+    """ROS time [s] at a frame's arrival: max(clock, newest joint-state stamp + steady time since it arrived).
+
+    clock_time: the ROS clock now; state_stamp: the newest joint state's stamp (−inf: none yet);
+    state_steady, steady_now: steady times [s] of that state's arrival (−inf: unknown) and of now.
+    """
+    advanced = state_stamp + (steady_now - state_steady)
+    return max(clock_time, advanced) if math.isfinite(advanced) else clock_time
+
+
 def _percentile_ms(values: deque[float], q: float) -> float:
     return round(float(np.percentile(np.fromiter(values, float), q)) * 1e3, 4) if values else math.nan
 
@@ -193,6 +206,7 @@ class TaxelStream:
         self._alignment = ClockAlignment(transport_latency=params.transport_latency)
         self._history = JointStateHistory(params.history_capacity, params.max_extrapolation)
         self._newest_joint_stamp = -math.inf
+        self._newest_joint_steady = -math.inf  # steady time of its arrival
         self._names: tuple[str, ...] = ()
         self._index: np.ndarray | None = None
         self._recent: deque[_RawSample] = deque(maxlen=MAX_TARE_FRAMES)
@@ -210,9 +224,10 @@ class TaxelStream:
             self._names, self._index = names, joint_index(names, self._joint_names)
         return self._index
 
-    def add_joint_state(self, stamp: float, names: Sequence[str], positions: Sequence[float]) -> bool:
-        """Store the robot's joint positions [rad] measured at ``stamp`` [s] (any joint order, by name);
-        False, and counted, when refused."""
+    def add_joint_state(self, stamp: float, names: Sequence[str], positions: Sequence[float],
+                        steady_time: float = -math.inf) -> bool:
+        """Store the robot's joint positions [rad] measured at ``stamp`` [s] (any joint order, by name),
+        arrived at ``steady_time`` [s] (for ``arrival_estimate``; −inf: unknown); False, and counted, when refused."""
         values = np.asarray(positions, dtype=float)
         with self._lock:
             index = self._robot_order(names)
@@ -226,7 +241,7 @@ class TaxelStream:
             if not self._history.add(stamp, values[index]):
                 self.counters.joint_states_out_of_order += 1
                 return False
-            self._newest_joint_stamp = stamp
+            self._newest_joint_stamp, self._newest_joint_steady = stamp, steady_time
             return True
 
     # --- frames -----------------------------------------------------------------------------------
@@ -248,6 +263,7 @@ class TaxelStream:
         verdict = self._sequence.observe(frame.sequence)
         if not verdict.accepted:
             return None
+        arrival_time = arrival_estimate(arrival_time, self._newest_joint_stamp, self._newest_joint_steady, steady_time)
         if not arrival_time > 0.0:
             self.counters.no_clock += 1
             return None
