@@ -69,6 +69,7 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
         "fake_hardware": {"scenario": scenario.source, "realtime": not args.fast, "gui": args.gui},
         "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast},
         "planner": {"scenario": scenario.source},
+        "driver_bridge": {"transport_latency": 0.0},  # the fake hardware sends each frame with its instant's state
         RECORDER: {"output": str(bag), "use_sim_time": True},
     }
     for extra in args.param:

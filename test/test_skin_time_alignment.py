@@ -143,6 +143,29 @@ def test_reset_forgets_the_samples_but_not_the_counters():
     assert not alignment.ready and math.isnan(alignment.offset) and alignment.ignored == 1
 
 
+def test_a_couple_of_early_arrivals_per_bin_do_not_tilt_the_estimate():
+    """As under sim time in the graph: now and then the receiver's clock is read before it was
+    updated, so an arrival looks up to 2 ms earlier than it was (a negative latency)."""
+    rng = np.random.default_rng(5)
+    drift, offset = -20e-6, -999.98
+    device = 1000.0 + np.arange(0.0, 30.0, 0.005)
+    sensed = device * (1.0 + drift) + offset
+    arrival = sensed + 1e-3 * (np.arange(device.size) % 2) + rng.exponential(2e-5, device.size)
+    per_bin = 100  # frames in a 0.5 s bin
+    early = (np.arange(0, device.size, per_bin)[:, None] + rng.integers(0, per_bin, (device.size // per_bin, 2))).ravel()
+    arrival[early] -= rng.uniform(0.5e-3, 2e-3, early.size)  # two early arrivals in every bin
+    robust, naive = ClockAlignment(), ClockAlignment(bin_rank=1)
+    for d, a in zip(device, arrival):
+        robust.update(d, a)
+        naive.update(d, a)
+    settled = device > device[0] + 5.0
+    errors = np.array([robust.to_ros(d) for d in device[settled]]) - sensed[settled]
+    assert abs(robust.drift - drift) < 2e-6
+    assert np.max(np.abs(errors)) < 0.1e-3
+    naive_errors = np.array([naive.to_ros(d) for d in device[settled]]) - sensed[settled]
+    assert np.max(np.abs(naive_errors)) > 0.4e-3, "the rank-1 envelope follows the early points (why the rank)"
+
+
 @pytest.mark.parametrize(
     "options, message",
     [
@@ -151,6 +174,8 @@ def test_reset_forgets_the_samples_but_not_the_counters():
         ({"transport_latency": -1e-3}, "transport_latency"),
         ({"min_span": 0.5, "bin_width": 0.5}, "2 bin_width <= min_span"),
         ({"min_span": 30.0, "window": 20.0}, "min_span <= window"),
+        ({"bin_rank": 0}, "bin_rank"),
+        ({"bin_rank": 2.0}, "bin_rank"),
     ],
 )
 def test_bad_estimator_parameters_are_refused(options: dict, message: str):

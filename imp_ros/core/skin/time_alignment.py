@@ -7,9 +7,14 @@ latency lie on it: the estimator fits that lower envelope (the linear-programmin
 estimate of Moon, Skelly and Towsley, 1999). L_0, which no receiver can observe, is the configured
 ``transport_latency``; with it 0 the stamps are late by the true minimum latency.
 
-Cheap per frame: each update only keeps the least a − d of the current bin (``bin_width`` s of
-device time). When a bin closes, its minimum joins a sliding window (``window`` s) of bin minima and
-the line is refit: the lower convex hull of those ~window / bin_width points, and its edge under
+Cheap per frame: each update only keeps the ``bin_rank`` least a − d of the current bin
+(``bin_width`` s of device time). When a bin closes, its ``bin_rank``-th least point (its "minimum")
+joins a sliding window (``window`` s) of bin minima and the line is refit. The rank (5 by default,
+not 1) makes the fit robust to up to 4 arrivals per bin that the receiver stamped too early (a
+clock read before it was updated, e.g. sim time between two /clock messages): measured in the
+graph, one such point every few bins tilted a rank-1 envelope by 100 ppm. Its cost is the rank's
+order statistic of the latency jitter: ≈ 5/100 of the jitter's scale at 200 frames/s (50 µs for an
+exponential jitter of mean 1 ms). The fit is the lower convex hull of those ~window / bin_width points, and its edge under
 their mean device time, which is the line below every point with the least total gap to them
 (robust to bins of congested traffic, which only lie higher).
 
@@ -64,14 +69,18 @@ class ClockAlignment:
         min_span: float = 2.0,
         max_jump: float = 1.0,
         transport_latency: float = 0.0,
+        bin_rank: int = 5,
     ) -> None:
-        """window, bin_width, min_span, max_jump: s of device time; transport_latency L_0 ≥ 0 [s]."""
+        """window, bin_width, min_span, max_jump: s of device time; transport_latency L_0 ≥ 0 [s];
+        bin_rank ≥ 1: which least point of a bin stands for it."""
         spans = (("window", window), ("bin_width", bin_width), ("min_span", min_span), ("max_jump", max_jump))
         for name, value in spans:
             if not (math.isfinite(value) and value > 0.0):
                 raise AlignmentError(f"{name}: expected a finite time > 0 s, got {value!r}")
         if not (math.isfinite(transport_latency) and transport_latency >= 0.0):
             raise AlignmentError(f"transport_latency: expected a finite time >= 0 s, got {transport_latency!r}")
+        if isinstance(bin_rank, bool) or not isinstance(bin_rank, int) or bin_rank < 1:
+            raise AlignmentError(f"bin_rank: expected an integer >= 1, got {bin_rank!r}")
         if not bin_width * 2 <= min_span <= window:
             raise AlignmentError(
                 f"expected 2 bin_width <= min_span <= window, "
@@ -82,6 +91,7 @@ class ClockAlignment:
         self.min_span = min_span
         self.max_jump = max_jump
         self.transport_latency = transport_latency
+        self.bin_rank = bin_rank
         self.resets = 0
         self.ignored = 0
         self.reset()
@@ -92,7 +102,7 @@ class ClockAlignment:
         self._last: tuple[float, float] = (0.0, 0.0)  # (d, a) of the latest sample
         self._bins: deque[tuple[float, float]] = deque()  # (x, y) of each closed bin's least y
         self._bin_start = 0.0  # x where the open bin began
-        self._bin_min = (0.0, math.inf)  # (x, y) with the least y in the open bin
+        self._bin_lowest: list[tuple[float, float]] = []  # the open bin's bin_rank least (x, y), by y
         self._least_y = math.inf
         self._line = (0.0, 0.0)  # (intercept, slope) of y against x once ready
         self._ready = False
@@ -115,15 +125,21 @@ class ClockAlignment:
         if x - self._bin_start >= self.bin_width:
             self._close_bin()
             self._bin_start = x
-        if y < self._bin_min[1]:
-            self._bin_min = (x, y)
+        lowest = self._bin_lowest
+        if len(lowest) < self.bin_rank or y < lowest[-1][1]:
+            k = len(lowest)
+            while k > 0 and lowest[k - 1][1] > y:
+                k -= 1
+            lowest.insert(k, (x, y))
+            del lowest[self.bin_rank:]
         self._least_y = min(self._least_y, y)
 
     def _close_bin(self) -> None:
-        """Move the open bin's minimum into the window and refit the envelope when it spans min_span."""
-        if math.isfinite(self._bin_min[1]):
-            self._bins.append(self._bin_min)
-        self._bin_min = (0.0, math.inf)
+        """Move the open bin's minimum (its bin_rank-th least point, or the last it has) into the window
+        and refit the envelope when it spans min_span."""
+        if self._bin_lowest:
+            self._bins.append(self._bin_lowest[-1])
+        self._bin_lowest = []
         while self._bins and self._bins[-1][0] - self._bins[0][0] > self.window:
             self._bins.popleft()
         self._ready = len(self._bins) >= 2 and self._bins[-1][0] - self._bins[0][0] >= self.min_span
