@@ -14,4 +14,6 @@ driver_bridge:
     transport_latency: 0.0002   # s, least sensing-to-arrival delay; serial: add the wire time,
                                 # 10 bits/byte x (22 + 5 N) bytes / baud (11.9 ms for 215 taxels at 921600)
     max_extrapolation: 0.005    # s, longest hold of the newest joint state past its stamp
+    max_clock_age: 0.004        # s, sim time only: frames arriving when the newest joint state is older
+                                # are stamped but not used for the clock alignment
     tare_window: 0.5            # s of recent frames the ~/tare service averages

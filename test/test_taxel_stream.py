@@ -178,6 +178,31 @@ def test_under_sim_time_a_lagging_clock_does_not_make_stamps_early(stream, layou
     assert settled.max() < dds + LATENCY + 1e-4, "stamps within the joint states' delivery time, not a /clock period"
 
 
+def test_under_sim_time_frames_arriving_during_a_stall_are_not_fed_to_the_alignment(layout, calibration, robot):
+    """A stall: the bridge gets no joint state (nor /clock) for 50 ms while frames queue up; when it runs
+    again it reads them all with the stale clock. Those arrivals are guesses: with max_clock_age they
+    are stamped from the estimate so far, and do not pull it."""
+    stream = TaxelStream(layout, calibration, robot, StreamParams(transport_latency=0.0, max_clock_age=0.004))
+    device = Device(layout, calibration)
+    errors = []
+    for k in range(5000):  # 10 s at 2 ms
+        t = T0 + k * 0.002
+        wall = t + 10.0
+        stalled = k % 1000 >= 975  # the last 50 ms of every 2 s
+        if round(t * 1000) % 5 == 0:
+            if stalled:
+                clock, steady = T0 + (k - k % 1000 + 974) * 0.002, wall  # the clock stopped at the stall's start
+            else:
+                clock, steady = t, wall + 1e-5
+            reading = stream.receive_datagram(device.frame(t), clock, steady)
+            if reading is not None and k > 1500:
+                errors.append(reading.stamp - t)
+        if not stalled:
+            stream.add_joint_state(t, ROBOT_JOINTS, joints(t), wall)
+    assert stream.counters.stale_clock >= 20
+    assert np.max(np.abs(errors)) < 0.1e-3
+
+
 def test_world_positions_are_the_taxel_kinematics_at_the_interpolated_joint_state(stream, layout, calibration, robot):
     device = Device(layout, calibration)
     results = run(stream, device, T0, 0.2, jitter=lambda k: 0.0003 * (k % 3))

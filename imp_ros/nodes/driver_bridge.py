@@ -63,6 +63,8 @@ PARAMS = [
     Param("contact_force_threshold", 0.2, "CONTACT when a taxel's force exceeds it [N]", 0.0, 100.0),
     Param("transport_latency", 0.0002, "least sensing-to-arrival delay L_0 of the clock alignment [s]", 0.0, 1.0),
     Param("max_extrapolation", 0.005, "longest hold of the newest joint state past its stamp [s]", 0.0, 0.1),
+    Param("max_clock_age", 0.004, "sim time only: a frame is not used for the clock alignment when the newest "
+          "joint state arrived longer ago [s, steady time]", 0.0005, 1.0),
     Param("tare_window", 0.5, "frames of this last span the tare averages [s, steady time]", 0.05, 10.0),
 ]
 READ_TIMEOUT = 0.1  # s, longest select() wait: bounds the reader's reaction to close()
@@ -126,12 +128,17 @@ class DriverBridgeNode(Node):
             raise ParameterError(f"parameter 'calibration': {error}") from None
         params = StreamParams(stale_timeout=p["stale_timeout"], contact_force_threshold=p["contact_force_threshold"],
                               transport_latency=p["transport_latency"], max_extrapolation=p["max_extrapolation"],
-                              tare_window=p["tare_window"])
+                              tare_window=p["tare_window"],
+                              max_clock_age=p["max_clock_age"] if self._sim_time() else math.inf)
         try:
             return TaxelStream(layout, calibration, RobotModel(load_robot_config().tool), params)
         except (CalibrationError, KinematicsError) as error:  # calibration of another layout, unknown link
             raise ParameterError(f"parameters 'layout' and 'calibration' disagree with each other or the robot: "
                                  f"{error}") from None
+
+    def _sim_time(self) -> bool:
+        """Whether the node's ROS clock is sim time (/clock)."""
+        return bool(self.get_parameter("use_sim_time").value)
 
     def _where(self) -> str:
         if self.p["transport"] == "udp":

@@ -21,8 +21,11 @@ lags by up to a period (2 ms at 500 Hz), which a lower-envelope fit takes as a n
 (stamps 2 ms early, measured). So the arrival time used is ``arrival_estimate``: the later of the
 clock and the newest joint state's stamp advanced by the steady time since that state arrived. On
 system time the clock is the later one (a joint state is stamped before it arrives) and the error is
-the estimator's (< 0.01 ms in ``alignment_benchmark``); under sim time it is about the DDS delivery
-time of a joint state (a few tenths of a ms). An estimate ≤ 0 means no clock yet (sim time before
+the estimator's (< 0.05 ms in ``alignment_benchmark``); under sim time it is about the DDS delivery
+time of a joint state (a few tenths of a ms). Under sim time a frame that arrives when the newest
+joint state is older than ``max_clock_age`` (the bridge was descheduled, the simulation stalled)
+has no trustworthy arrival time: it is stamped with the current estimate but not fed to the
+alignment (counted in ``stale_clock``); on system time ``max_clock_age`` is inf. An estimate ≤ 0 means no clock yet (sim time before
 the first /clock and joint state): the frame is dropped, counted in ``no_clock``. On a serial line, ``transport_latency`` should include the
 frame's wire time, 10 bits/byte × (22 + 5 N) bytes / baud rate (11.9 ms for 215 taxels at 921,600).
 
@@ -76,8 +79,12 @@ class StreamParams:
     tare_window: float = 0.5  # s of steady time of raw frames the tare averages
     history_capacity: int = 1024  # joint states kept (2 s at 500 Hz)
     latency_window: int = 2000  # arrival → publish latencies kept for the statistics
+    max_clock_age: float = math.inf  # s: under sim time, frames whose newest joint state is older are
+    # stamped but not fed to the clock alignment (their arrival time is a guess); inf on system time
 
     def __post_init__(self) -> None:
+        if not (self.max_clock_age > 0.0):
+            raise StreamError(f"max_clock_age: expected a time > 0 s (inf: off), got {self.max_clock_age!r}")
         for name in ("stale_timeout", "tare_window"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise StreamError(f"{name}: expected a finite time > 0 s, got {getattr(self, name)!r}")
@@ -119,6 +126,7 @@ class StreamCounters:
     readings: int = 0  # frames turned into taxel readings
     no_clock: int = 0  # frames dropped: the ROS clock had not started
     no_joint_state: int = 0  # frames dropped: no joint state at their sensed stamp
+    stale_clock: int = 0  # frames not fed to the clock alignment: newest joint state older than max_clock_age
     invalid_taxels: int = 0  # taxels of readings without VALID (fault bit, impossible count)
     bad_joint_states: int = 0  # joint states refused: names, sizes or non-finite values
     joint_states_out_of_order: int = 0  # joint states not newer than the newest (re-sent ones too)
@@ -269,7 +277,13 @@ class TaxelStream:
             return None
         if verdict is Verdict.RESTART:
             self._alignment.reset()
-        self._alignment.update(frame.device_time, arrival_time)
+        if steady_time - self._newest_joint_steady <= self.params.max_clock_age:
+            self._alignment.update(frame.device_time, arrival_time)
+        else:
+            self.counters.stale_clock += 1
+            if math.isnan(self._alignment.offset):  # no estimate to stamp it with yet
+                self.counters.no_clock += 1
+                return None
         self._keep_for_tare(frame, steady_time)
         stamp = self._alignment.to_ros(frame.device_time)
         q = self._history.at(stamp)
