@@ -34,6 +34,7 @@ from imp_ros.evaluation.summary import summarize, trace_from_bag  # noqa: E402
 from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all  # noqa: E402
 
 RECORDER = "recorder"
+READY_TIMEOUT = 60.0  # s of wall time for the nodes before a start_when_ready one to say they are ready
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -59,7 +60,8 @@ def load_graph(path: Path) -> list[NodeSpec]:
     for entry in data["nodes"]:
         files = [str(REPO / f) for f in entry.get("params", [])]
         specs.append(NodeSpec(name=entry["name"], module=entry["module"], param_files=files,
-                              realtime_priority=int(entry.get("realtime_priority", 0)), nice=int(entry.get("nice", 0))))
+                              realtime_priority=int(entry.get("realtime_priority", 0)), nice=int(entry.get("nice", 0)),
+                              start_when_ready=bool(entry.get("start_when_ready", False))))
     return specs
 
 
@@ -99,6 +101,23 @@ def node_environment() -> dict[str, str]:
 
 class Interrupted(Exception):
     """Ctrl-C or SIGTERM during the run."""
+
+
+class NotReady(Exception):
+    """A node exited, or did not say it was ready in time, before the next one could start."""
+
+
+def wait_until_ready(processes: list[NodeProcess], timeout: float) -> None:
+    """Block until every process has logged that it is ready; NotReady names the ones that did not."""
+    deadline = time.monotonic() + timeout
+    while not all(p.ready for p in processes):
+        dead = [f"'{p.name}' (status {p.exit_code()})" for p in processes if p.exit_code() is not None]
+        if dead:
+            raise NotReady(f"node {', '.join(dead)} exited while starting")
+        if time.monotonic() > deadline:
+            late = [p.name for p in processes if not p.ready]
+            raise NotReady(f"node(s) {late} not ready after {timeout:.0f} s")
+        time.sleep(0.05)
 
 
 def _raise_interrupted(*_: object) -> None:
@@ -160,6 +179,8 @@ def main(argv: list[str]) -> int:
     processes: list[NodeProcess] = []
     try:
         for spec in specs:
+            if spec.start_when_ready:
+                wait_until_ready(processes, READY_TIMEOUT)
             processes.append(NodeProcess(spec, env))
             if processes[-1].scheduling_refused:
                 print(f"[bringup] {spec.name}: real-time priority {spec.realtime_priority} refused by the OS "
@@ -167,6 +188,8 @@ def main(argv: list[str]) -> int:
         outcome, reason = supervise(processes, scenario, args.timeout)
     except Interrupted:
         outcome, reason = "aborted", "interrupted"
+    except NotReady as error:
+        outcome, reason = "failed", str(error)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)

@@ -3,11 +3,14 @@
 # Scheduling (optional): realtime_priority (SCHED_FIFO 1..99) for the hardware-to-planner loop, so
 # that a busy recorder cannot delay it; nice (-20..19) for best-effort nodes. Where the OS refuses a
 # real-time priority the bringup says so and the node runs with normal scheduling.
+# Start order is list order: the recorder first (it subscribes to each topic as it appears), the fake
+# hardware last and with start_when_ready: once every node before it has logged "ready" (it is
+# constructed and spinning), so the clock starts when nobody is still importing and building models.
 nodes:
-  - name: fake_hardware
-    module: imp_ros.nodes.fake_hardware
-    params: [config/fake_hardware.yaml]
-    realtime_priority: 30
+  - name: recorder
+    module: imp_ros.nodes.recorder
+    params: [config/recorder.yaml]
+    nice: 5
   - name: controller
     module: imp_ros.nodes.controller
     params: [config/controller.yaml]
@@ -15,12 +18,13 @@ nodes:
   - name: planner
     module: imp_ros.nodes.planner
     params: [config/planner.yaml]
-    realtime_priority: 20
+    realtime_priority: 35
   - name: driver_bridge
     module: imp_ros.nodes.driver_bridge
     params: [config/driver_bridge.yaml]
     realtime_priority: 20
-  - name: recorder
-    module: imp_ros.nodes.recorder
-    params: [config/recorder.yaml]
-    nice: 5
+  - name: fake_hardware
+    module: imp_ros.nodes.fake_hardware
+    params: [config/fake_hardware.yaml]
+    realtime_priority: 30
+    start_when_ready: true

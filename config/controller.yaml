@@ -1,7 +1,7 @@
 # Low-level controller: parameters of the node `controller`. SI units.
 controller:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false         # runs on the joint states' stamps (robot time, sim or real): no /clock needed
     mode: impedance             # impedance (τ = Jᵀ F* + compensation) | admittance (q̇* from Δv)
     table_height: 0.0           # m, the tool works tool_height (config/robot.yaml) above it
     max_force: 30.0             # N, bound on the planner's F*

@@ -1,7 +1,7 @@
 # Reactive planner: parameters of the node `planner`. SI units.
 planner:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false         # runs on the joint states' stamps (robot time, sim or real): no /clock needed
     scenario: default           # file, or name under config/scenarios
     rate: 100.0                 # Hz
     energy_radius: 0.08         # m, r_p of the local energy domain ε

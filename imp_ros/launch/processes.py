@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import TextIO
 
 _PR_SET_PDEATHSIG = 1
+READY_MESSAGE = "ready"  # what a node logs (rclpy logger, INFO) once constructed: "[INFO] [...] [name]: ready"
 
 
 def _child_setup(realtime_priority: int, nice: int) -> Callable[[], None]:
@@ -54,6 +55,7 @@ class NodeSpec:
     overrides: dict[str, object] = field(default_factory=dict)
     realtime_priority: int = 0  # SCHED_FIFO priority 1..99; 0: normal scheduling
     nice: int = 0  # -20..19, for normal scheduling
+    start_when_ready: bool = False  # start it once every node started before it is ready
 
     def __post_init__(self) -> None:
         if not 0 <= self.realtime_priority <= 99:
@@ -110,6 +112,11 @@ class NodeProcess:
     def exit_code(self) -> int | None:
         """None while running, else the exit status (negative: killed by that signal)."""
         return self.popen.poll()
+
+    @property
+    def ready(self) -> bool:
+        """Whether the node has logged READY_MESSAGE (it is constructed and spinning)."""
+        return any(line.endswith(f"]: {READY_MESSAGE}") for line in self._lines)
 
     def tail(self, lines: int = 20) -> list[str]:
         """Its last output lines."""

@@ -3,7 +3,9 @@
 Runs on every /joint_states message (the joint-state rate). Impedance mode reads F* from
 /planner/force (geometry_msgs/WrenchStamped, force x, y used) and sends efforts; admittance mode
 reads Δv from /planner/delta_v (geometry_msgs/TwistStamped, linear x, y used) and sends velocities,
-both on /joint_command (sensor_msgs/JointState) stamped with the state they answer. With
+both on /joint_command (sensor_msgs/JointState) stamped with the state they answer. It needs no
+clock of its own (no /clock, use_sim_time false): it runs on the joint states' stamps, robot time
+in simulation as on hardware, and stamps its /diagnostics with the latest one. With
 ``lockstep`` it waits, at each planner tick, for the planner's command computed from that same
 state (so that a lock-step run is deterministic), unless the planner has gone silent.
 """
@@ -26,7 +28,7 @@ from imp_ros.core.control.impedance import ImpedanceGains
 from imp_ros.core.control.inverse_kinematics import home_joint_positions
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
-from imp_ros.nodes.conversions import diagnostics, to_seconds, vector_or_none
+from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.params import Param, declare_parameters
 from imp_ros.nodes.runner import run_node
 from imp_ros.nodes.timing import CycleTimer
@@ -178,7 +180,7 @@ class ControllerNode(Node):
             "bad_joint_states": self.bad_states,
             **self.timer.summary(),
         }
-        self.diag_pub.publish(diagnostics(self.get_clock().now().to_msg(), "controller", level, message, values))
+        self.diag_pub.publish(diagnostics(to_time_msg(max(self.last_state_stamp, 0.0)), "controller", level, message, values))
 
 
 def main() -> None:

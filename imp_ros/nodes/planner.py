@@ -2,8 +2,10 @@
 
 Ticks on the robot's clock: on the first /joint_states message at or past each multiple of the
 period, it plans from that state (tool position and velocity by forward kinematics) and stamps
-its outputs with that state's stamp. Publishes the planned state x* (/planner/planned_pose,
-geometry_msgs/PoseStamped) and the progress through the targets (/planner/status, imp_msgs/PlannerStatus).
+its outputs with that state's stamp. It needs no clock of its own (no /clock, use_sim_time false):
+robot time comes with the states, and /diagnostics are stamped with the latest one. Publishes the
+planned state x* (/planner/planned_pose, geometry_msgs/PoseStamped) and the progress through the
+targets (/planner/status, imp_msgs/PlannerStatus).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.planning.planner import PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
-from imp_ros.nodes.conversions import diagnostics, to_seconds, vector_or_none
+from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.params import Param, declare_parameters
 from imp_ros.nodes.runner import run_node
 from imp_ros.nodes.timing import CycleTimer
@@ -72,10 +74,12 @@ class PlannerNode(Node):
         self.tick_walls: deque[float] = deque(maxlen=2000)  # wall time [s] of the latest ticks
         self.bad_states = 0
         self.last_active = -1
+        self.last_state_stamp = -math.inf  # s, robot time of the newest joint state
 
     def on_state(self, msg: JointState) -> None:
         """Tick on the first state at or past the next period boundary."""
         stamp = to_seconds(msg.header.stamp)
+        self.last_state_stamp = max(self.last_state_stamp, stamp)
         if stamp < self.next_tick - 1e-7:
             return
         n = self.robot.dof
@@ -125,7 +129,7 @@ class PlannerNode(Node):
             jitter = np.abs(np.diff(walls) - self.period) * 1e3
             values.update(period_jitter_median_ms=round(float(np.median(jitter)), 4),
                           period_jitter_p99_ms=round(float(np.percentile(jitter, 99)), 4))
-        self.diag_pub.publish(diagnostics(self.get_clock().now().to_msg(), "planner", DiagnosticStatus.OK,
+        self.diag_pub.publish(diagnostics(to_time_msg(max(self.last_state_stamp, 0.0)), "planner", DiagnosticStatus.OK,
                                           "planning", values))
 
 

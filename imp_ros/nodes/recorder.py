@@ -30,6 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from imp_ros.bag.writer import BagWriteError, RunBagWriter
+from imp_ros.launch.processes import READY_MESSAGE
 
 NODE_NAME = 'recorder'
 DISCOVERY_PERIOD = 0.5  # s, steady clock
@@ -247,6 +248,7 @@ def main(args: list[str] | None = None) -> int:
             return 2
         executor = EventsExecutor()  # see imp_ros.nodes.runner: spin_once only
         executor.add_node(node)
+        node.get_logger().info(READY_MESSAGE)
         try:
             while not stop.is_set() and rclpy.ok():
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT)

@@ -18,6 +18,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from imp_ros.core.scenario import ScenarioError
+from imp_ros.launch.processes import READY_MESSAGE
 from imp_ros.nodes.params import ParameterError
 
 
@@ -45,6 +46,7 @@ def run_node(name: str, factory: Callable[[], Node], spin: Callable[[Node, Execu
         raise SystemExit(2) from None
     executor = EventsExecutor()
     executor.add_node(node)
+    node.get_logger().info(READY_MESSAGE)
     try:
         spin(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
