@@ -54,9 +54,11 @@ def test_default_scenario_reaches_every_target_and_records_a_readable_bag(tmp_pa
     assert Path(summary["bag"]) == run / "bag"
     assert (run / "plot.png").stat().st_size > 10_000
     counts = topic_counts(run / "bag")
-    for topic in ("/joint_states", "/clock", "/joint_command", "/planner/force", "/planner/status", "/ground_truth/objects"):
+    for topic in ("/joint_states", "/clock", "/joint_command", "/planner/force", "/planner/status", "/ground_truth/objects",
+                  "/skin/taxels", "/skin/contacts"):
         assert counts.get(topic, 0) > 0, f"{topic} missing from the bag: {counts}"
     stamps, positions, _, _ = joint_states_arrays(run / "bag")
+    assert stamps[0] < 0.05, "the recorder starts first and the fake hardware last: the bag begins with the run"
     periods = np.diff(stamps)
     assert np.median(periods) == pytest.approx(0.002, abs=1e-6)
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])

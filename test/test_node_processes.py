@@ -1,14 +1,21 @@
-"""Per-node scheduling of the bringup (imp_ros/launch/processes.py): real-time priority and nice values
-are set in the child before exec, so the node and every thread it starts run with them."""
+"""Node processes of the bringup (imp_ros/launch/processes.py, bringup/bringup.py): real-time priority
+and nice values are set in the child before exec, so the node and every thread it starts run with
+them; a node is ready once it logs so, and a staged start waits for it."""
 
 from __future__ import annotations
 
 import io
 import os
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
 from imp_ros.launch.processes import NodeProcess, NodeSpec
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bringup"))
+from bringup import NotReady, wait_until_ready  # noqa: E402
 
 
 
@@ -19,6 +26,9 @@ def sleeper_module(tmp_path, monkeypatch):
     package.mkdir()
     (package / "__init__.py").write_text("")
     (package / "sleep.py").write_text("import time\ntime.sleep(5)\n")
+    (package / "ready.py").write_text("import time\ntime.sleep(0.3)\nprint('[INFO] [0.0] [probe]: ready', flush=True)\n"
+                                      "time.sleep(5)\n")
+    (package / "fail.py").write_text("raise SystemExit(3)\n")
     env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     return "imp_ros_sched_probe.sleep", env
 
@@ -59,3 +69,31 @@ def test_nice_value_is_applied_and_default_scheduling_is_left_alone(sleeper_modu
 def test_out_of_range_scheduling_is_refused_with_the_node_named(field, value):
     with pytest.raises(ValueError, match=rf"node probe: {field} {value} outside"):
         NodeSpec("probe", "x", **{field: value})
+
+
+def test_staged_start_waits_until_the_node_says_it_is_ready(sleeper_module):
+    module, env = sleeper_module
+    package = module.rsplit(".", 1)[0]
+    process = start(NodeSpec("probe", f"{package}.ready"), env)
+    try:
+        assert not process.ready
+        begin = time.monotonic()
+        wait_until_ready([process], timeout=10.0)
+        assert process.ready and time.monotonic() - begin >= 0.2
+    finally:
+        process.stop(timeout=2.0)
+
+
+def test_staged_start_names_a_node_that_exits_or_stays_silent(sleeper_module):
+    module, env = sleeper_module
+    package = module.rsplit(".", 1)[0]
+    failing = start(NodeSpec("failing", f"{package}.fail"), env)
+    silent = start(NodeSpec("silent", module), env)
+    try:
+        with pytest.raises(NotReady, match=r"'failing' \(status 3\) exited while starting"):
+            wait_until_ready([failing], timeout=10.0)
+        with pytest.raises(NotReady, match=r"\['silent'\] not ready after 1 s"):
+            wait_until_ready([silent], timeout=1.0)
+    finally:
+        failing.stop(timeout=2.0)
+        silent.stop(timeout=2.0)
