@@ -89,6 +89,7 @@ def bench_compute(cycles: int = 5000) -> None:
 def bench_skin(frames: int = 1000) -> None:
     """The skin's parts on one core: codec, kinematics, alignment, and the simulated skin in the fake hardware."""
     from imp_ros.core.skin.alignment_benchmark import bench_time_alignment
+    from imp_ros.core.skin.bridge_benchmark import bench_bridge
     from imp_ros.core.skin.calibration import default_calibration_path, load_calibration
     from imp_ros.core.skin.codec_benchmark import bench_parse
     from imp_ros.core.skin.kinematics_benchmark import bench_kinematics
@@ -104,6 +105,9 @@ def bench_skin(frames: int = 1000) -> None:
     print(f"skin: clock alignment: update {clock['update_us_mean']:.1f} us mean, {clock['update_us_p99']:.1f} us p99; "
           f"stamp error mean {clock['error_ms_mean']:.4f} ms, p99 {clock['error_ms_p99']:.4f} ms, "
           f"max {clock['error_ms_max']:.4f} ms after 5 s")
+    bridge = bench_bridge()
+    print(f"skin: driver bridge core (TaxelStream), {bridge['taxels']:.0f} taxels, per frame: median "
+          f"{bridge['frame_us_median'] / 1e3:.3f} ms, p99 {bridge['frame_us_p99'] / 1e3:.3f} ms, max {bridge['frame_us_max'] / 1e3:.3f} ms")
     scenario, config = ten_object_scenario()
     robot = RobotModel(config.tool)
     world = SimWorld(scenario, config.tool, home_joint_positions(robot, config, 0.0))
@@ -117,8 +121,17 @@ def bench_skin(frames: int = 1000) -> None:
     print(f"skin: simulated skin, {skin.layout.count} taxels, 10 objects, per frame: {_percentiles(durations)}")
 
 
+def _steady_counts(statuses: list[dict[str, str]], keys: tuple[str, ...], settle: float = 2.0) -> dict[str, int]:
+    """Increase of each counter from the first status at sim_time ≥ ``settle`` s to the last but one
+    (the last second is the shutdown, when the nodes stop one by one)."""
+    steady = [v for v in statuses if float(v["sim_time"]) >= settle]
+    if len(steady) < 3:
+        return {key: -1 for key in keys}
+    return {key: int(steady[-2][key]) - int(steady[0][key]) for key in keys}
+
+
 def bench_graph(scenario: str = "default") -> None:
-    """Run the default scenario in real time through the bringup and read the nodes' own timing from the bag."""
+    """Run a scenario in real time through the bringup and read the nodes' own timing from the bag."""
     from imp_ros.bag.reader import joint_states_arrays, read_topic
 
     with tempfile.TemporaryDirectory() as folder:
@@ -132,19 +145,29 @@ def bench_graph(scenario: str = "default") -> None:
         cpu_after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = (cpu_after.ru_utime - cpu_before.ru_utime) + (cpu_after.ru_stime - cpu_before.ru_stime)
         bag = run / "bag"
-        latest: dict[str, dict[str, str]] = {}
+        history: dict[str, list[dict[str, str]]] = {}
         for _, msg in read_topic(bag, "/diagnostics"):
             for status in msg.status:
-                latest[status.name.split(":")[0]] = {kv.key: kv.value for kv in status.values}
+                history.setdefault(status.name.split(":")[0], []).append({kv.key: kv.value for kv in status.values})
         stamps, _, _, _ = joint_states_arrays(bag)
+        stamp_errors = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - (m.sequence + 1) * 0.005
+                                 for _, m in read_topic(bag, "/skin/taxels") if not m.stale])
+    latest = {name: statuses[-1] for name, statuses in history.items()}
     planner, hardware, controller = latest.get("planner", {}), latest.get("fake_hardware", {}), latest.get("controller", {})
+    bridge = latest.get("driver_bridge", {})
     print(f"graph: planner period jitter median {planner.get('period_jitter_median_ms')} ms, "
           f"p99 {planner.get('period_jitter_p99_ms')} ms (last 2000 ticks); planner tick p99 "
           f"{planner.get('compute_p99_ms')} ms; controller cycle p99 {controller.get('compute_p99_ms')} ms")
     sim, fh_wall = float(hardware.get("sim_time", "nan")), float(hardware.get("wall_time", "nan"))
-    print(f"graph: fake hardware sim/wall {sim / fh_wall:.3f}, overruns {hardware.get('overruns')}, "
-          f"brake cycles {hardware.get('brake_cycles')} (+{hardware.get('startup_brake_cycles')} before the "
-          f"first command); run wall time {wall:.1f} s, CPU {cpu / wall:.2f} cores")
+    steady = _steady_counts(history.get("fake_hardware", []), ("overruns", "brake_cycles"))
+    print(f"graph: fake hardware sim/wall {sim / fh_wall:.3f}; from 2 s to the shutdown: overruns {steady['overruns']}, "
+          f"brake cycles {steady['brake_cycles']} (whole run: {hardware.get('overruns')}, {hardware.get('brake_cycles')}); "
+          f"run wall time {wall:.1f} s, CPU {cpu / wall:.2f} cores")
+    settled = np.abs(stamp_errors[stamp_errors.size // 4:]) * 1e3
+    print(f"graph: driver bridge arrival -> publish latency median {bridge.get('latency_median_ms')} ms, "
+          f"p99 {bridge.get('latency_p99_ms')} ms (last 2000 frames); {bridge.get('frames_ok')} frames, "
+          f"{bridge.get('no_joint_state')} without joint state; sensed-stamp error after the first quarter "
+          f"median {np.median(settled):.3f} ms, p99 {np.percentile(settled, 99):.3f} ms, max {settled.max():.3f} ms")
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     print(f"graph: /joint_states in the bag at {rate:.1f} Hz ({len(stamps)} messages over {stamps[-1] - stamps[0]:.1f} s)")
 
