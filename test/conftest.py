@@ -1,4 +1,5 @@
-"""Shared fixtures: an isolated ROS environment per test run, and node graphs that always end."""
+"""Shared fixtures: an isolated ROS environment per test run, node graphs that always end, and
+reproducible property tests (hypothesis derandomized, no example database: CI runs what ran here)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all
 
@@ -26,6 +28,8 @@ def _isolate_ros() -> None:
 
 
 _isolate_ros()
+settings.register_profile("imp_ros", derandomize=True, database=None, deadline=None)
+settings.load_profile("imp_ros")
 
 
 def node_spec(name: str, **overrides: object) -> NodeSpec:

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
+from imp_ros.core.yaml_file import finite_number, read_yaml
+
 
 OBJECT_KINDS = ("fixed", "movable", "elastic")
 DEFAULT_RADIUS = 0.05
@@ -86,17 +87,7 @@ _OBJECT_KEYS = {"name", "x", "y", "kind", "radius", "height", "mass", "friction"
 
 
 def _number(value: Any, where: str, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
-    try:
-        number = float(value)
-    except OverflowError:  # an int beyond the float range
-        raise ScenarioError(f"{where}: expected a finite number, got an integer of {value.bit_length()} bits") from None
-    if not math.isfinite(number):
-        raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
-    if positive and number <= 0:
-        raise ScenarioError(f"{where}: must be > 0, got {value!r}")
-    return number
+    return finite_number(value, where, ScenarioError, positive)
 
 
 def _pair(value: Any, where: str, positive: bool = False) -> tuple[float, float]:
@@ -213,15 +204,4 @@ def parse_scenario(raw: Any, reach: Reach, source: str = "<scenario>") -> Scenar
 
 def load_scenario(path: Path, reach: Reach) -> Scenario:
     """Read and validate a scenario YAML file."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise ScenarioError(f"{path}: cannot read scenario: {error.strerror}") from None
-    except UnicodeDecodeError as error:
-        raise ScenarioError(f"{path}: not UTF-8 text: {error.reason} at byte {error.start}") from None
-    try:
-        raw = yaml.safe_load(text)
-    except (yaml.YAMLError, ValueError) as error:  # ValueError: an int literal of more than 4300 digits
-        raise ScenarioError(f"{path}: not valid YAML: {error}") from None
-    return parse_scenario(raw, reach, source=str(path))
+    return parse_scenario(read_yaml(path, ScenarioError, "scenario"), reach, source=str(path))

@@ -26,7 +26,6 @@ like the layout, one flow-style row per taxel in the layout's order::
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
@@ -34,15 +33,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from imp_ros import paths
 from imp_ros.core.skin.protocol import PROXIMITY_NONE, RAW_MAX, raw_in_range
+from imp_ros.core.yaml_file import finite_number, parse_file
 
 NOMINAL_PROXIMITY_OFFSET = 40.0  # counts at contact
 NOMINAL_FORCE_OFFSET = 200.0  # counts unloaded
 _ID_MAX = 2**32 - 1
-_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 class CalibrationError(ValueError):
@@ -323,16 +321,7 @@ def save_calibration(cal: Calibration, path: Path, header: str = _DEFAULT_HEADER
 
 
 def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise CalibrationError(f"{where}: expected a finite number, got {value!r}")
-    try:
-        number = float(value)
-    except OverflowError:  # an int beyond the float range
-        bits = value.bit_length()
-        raise CalibrationError(f"{where}: expected a finite number, got an integer of {bits} bits") from None
-    if not math.isfinite(number):
-        raise CalibrationError(f"{where}: expected a finite number, got {value!r}")
-    return number
+    return finite_number(value, where, CalibrationError)
 
 
 def _parse_row(raw: Any, index: int) -> list[float]:
@@ -370,18 +359,4 @@ def default_calibration_path() -> Path:
 
 def load_calibration(path: Path) -> Calibration:
     """Read and validate a calibration YAML file; CalibrationError names the file, field and taxel id."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise CalibrationError(f"{path}: cannot read calibration: {error.strerror}") from None
-    except UnicodeDecodeError as error:
-        raise CalibrationError(f"{path}: not UTF-8 text: {error.reason} at byte {error.start}") from None
-    try:
-        raw = yaml.load(text, Loader=_LOADER)
-    except (yaml.YAMLError, ValueError) as error:  # ValueError: an int literal of more than 4300 digits
-        raise CalibrationError(f"{path}: not valid YAML: {error}") from None
-    try:
-        return parse_calibration(raw)
-    except CalibrationError as error:
-        raise CalibrationError(f"{path}: {error}") from None
+    return parse_file(path, CalibrationError, "calibration", parse_calibration)

@@ -16,6 +16,9 @@ import math
 import numpy as np
 
 
+STAMP_TOLERANCE = 1e-9  # s: a stamp this close past either end counts as that end (float round-off)
+
+
 class HistoryError(ValueError):
     """A history that cannot be built: bad capacity or extrapolation bound."""
 
@@ -76,10 +79,11 @@ class JointStateHistory:
             return None
         window = self._window()
         stamps, positions = self._stamps[window], self._positions[window]
-        if stamp < stamps[0]:
+        if stamp < stamps[0] - STAMP_TOLERANCE:
             return None
         if stamp >= stamps[-1]:
-            return positions[-1].copy() if stamp - stamps[-1] <= self.max_extrapolation else None
+            return positions[-1].copy() if stamp - stamps[-1] <= self.max_extrapolation + STAMP_TOLERANCE else None
+        stamp = max(stamp, float(stamps[0]))
         after = int(np.searchsorted(stamps, stamp, side="right"))
         t0, t1 = stamps[after - 1], stamps[after]
         weight = (stamp - t0) / (t1 - t0)

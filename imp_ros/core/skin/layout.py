@@ -13,7 +13,6 @@ The row order is the layout's order: every per-taxel array (calibration, reading
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from functools import lru_cache
@@ -21,15 +20,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from imp_ros import paths
 from imp_ros.core.robot_description import ToolSpec, robot_urdf_text
+from imp_ros.core.yaml_file import finite_number, integer_in, parse_file, vector3
 
 NORMAL_TOLERANCE = 1e-6  # largest accepted | |n| − 1 |
 MAX_ID = 2**32 - 1
 TAXEL_KEYS = ("id", "link", "position", "normal", "proximity_range", "force_range")
-_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 class LayoutError(ValueError):
@@ -79,35 +77,6 @@ def default_layout_path() -> Path:
     return paths.config_dir("skin/layout.yaml") / "skin" / "layout.yaml"
 
 
-def finite_number(value: Any, where: str, error: type[ValueError] = LayoutError, positive: bool = False) -> float:
-    """``value`` as a float, else ``error`` naming ``where``: not a number, not finite, or (``positive``) ≤ 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise error(f"{where}: expected a finite number, got {value!r}")
-    try:
-        number = float(value)
-    except OverflowError:  # an int beyond the float range
-        raise error(f"{where}: expected a finite number, got an integer of {value.bit_length()} bits") from None
-    if not math.isfinite(number):
-        raise error(f"{where}: expected a finite number, got {value!r}")
-    if positive and number <= 0.0:
-        raise error(f"{where}: must be > 0, got {value!r}")
-    return number
-
-
-def integer_in(value: Any, where: str, low: int, high: int, error: type[ValueError] = LayoutError) -> int:
-    """``value`` if it is an integer in [low, high], else ``error`` naming ``where``."""
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise error(f"{where}: expected an integer in [{low}, {high}], got {value!r}")
-    return value
-
-
-def vector3(value: Any, where: str, error: type[ValueError] = LayoutError) -> np.ndarray:
-    """``value`` (a list [x, y, z] of finite numbers) as a (3,) array, else ``error`` naming ``where``."""
-    if not isinstance(value, list) or len(value) != 3:
-        raise error(f"{where}: expected a list of three numbers [x, y, z], got {value!r}")
-    return np.array([finite_number(v, f"{where}[{axis}]", error) for axis, v in zip("xyz", value)])
-
-
 def _parse_taxel(raw: Any, index: int, known_links: frozenset[str]) -> tuple[Any, ...]:
     where = f"taxels[{index}]"
     if not isinstance(raw, dict):
@@ -116,23 +85,23 @@ def _parse_taxel(raw: Any, index: int, known_links: frozenset[str]) -> tuple[Any
     unknown = sorted(set(map(str, raw)) - set(TAXEL_KEYS))
     if missing or unknown:
         raise LayoutError(f"{where}: missing key(s) {missing}, unknown key(s) {unknown}; expected {list(TAXEL_KEYS)}")
-    taxel_id = integer_in(raw["id"], f"{where}.id", 0, MAX_ID)
+    taxel_id = integer_in(raw["id"], f"{where}.id", 0, MAX_ID, LayoutError)
     where = f"taxels[{index}] (id {taxel_id})"
     link = raw["link"]
     if link not in known_links:
         raise LayoutError(f"{where}.link: {link!r} is not a link of the robot description; "
                           f"links: {sorted(known_links)}")
-    normal = vector3(raw["normal"], f"{where}.normal")
+    normal = vector3(raw["normal"], f"{where}.normal", LayoutError)
     length = float(np.linalg.norm(normal))
     if abs(length - 1.0) > NORMAL_TOLERANCE:
         raise LayoutError(f"{where}.normal: must be a unit vector (within {NORMAL_TOLERANCE}), has length {length:.9g}")
     return (
         taxel_id,
         link,
-        vector3(raw["position"], f"{where}.position"),
+        vector3(raw["position"], f"{where}.position", LayoutError),
         normal,
-        finite_number(raw["proximity_range"], f"{where}.proximity_range", positive=True),
-        finite_number(raw["force_range"], f"{where}.force_range", positive=True),
+        finite_number(raw["proximity_range"], f"{where}.proximity_range", LayoutError, positive=True),
+        finite_number(raw["force_range"], f"{where}.force_range", LayoutError, positive=True),
     )
 
 
@@ -164,21 +133,7 @@ def parse_layout(raw: Any, known_links: frozenset[str] | None = None) -> SkinLay
 
 def load_layout(path: Path) -> SkinLayout:
     """Read and validate a layout YAML file; every problem raises LayoutError naming ``path``."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise LayoutError(f"{path}: cannot read the skin layout: {error.strerror}") from None
-    except UnicodeDecodeError as error:
-        raise LayoutError(f"{path}: not UTF-8 text: {error.reason} at byte {error.start}") from None
-    try:
-        raw = yaml.load(text, Loader=_LOADER)
-    except (yaml.YAMLError, ValueError) as error:
-        raise LayoutError(f"{path}: not valid YAML: {error}") from None
-    try:
-        return parse_layout(raw)
-    except LayoutError as error:
-        raise LayoutError(f"{path}: {error}") from None
+    return parse_file(path, LayoutError, "the skin layout", parse_layout)
 
 
 def _decimal(value: float, places: int) -> str:

@@ -30,11 +30,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from scipy.spatial import ConvexHull
 
 from imp_ros.core.robot_description import ToolSpec, robot_urdf_text
-from imp_ros.core.skin.layout import SkinLayout, finite_number, integer_in, robot_link_names, vector3
+from imp_ros.core.skin.layout import SkinLayout, robot_link_names
+from imp_ros.core.yaml_file import finite_number, integer_in, parse_file, vector3
 
 SHAPES = ("cylinder", "hull", "disc")
 IDS_PER_BLOCK = 1000
@@ -170,17 +170,7 @@ def parse_patches(raw: Any, links: frozenset[str] | None = None) -> tuple[Patch,
 
 def load_patches(path: Path) -> tuple[Patch, ...]:
     """Read and validate a patch YAML file; every problem raises PatchError naming ``path``."""
-    path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise PatchError(f"{path}: cannot read the patches: {error.strerror}") from None
-    except (UnicodeDecodeError, yaml.YAMLError, ValueError) as error:
-        raise PatchError(f"{path}: not valid YAML text: {error}") from None
-    try:
-        return parse_patches(raw)
-    except PatchError as error:
-        raise PatchError(f"{path}: {error}") from None
+    return parse_file(path, PatchError, "the patches", parse_patches)
 
 
 # --- collision surfaces -----------------------------------------------------------------------
