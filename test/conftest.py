@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.robot_config import RobotConfig, load_robot_config
 from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all
 
 REPO = Path(__file__).resolve().parents[1]
@@ -30,6 +32,18 @@ def _isolate_ros() -> None:
 _isolate_ros()
 settings.register_profile("imp_ros", derandomize=True, database=None, deadline=None)
 settings.load_profile("imp_ros")
+
+
+@pytest.fixture(scope="session")
+def config() -> RobotConfig:
+    """config/robot.yaml: the probe tool, working height, reach and home pose."""
+    return load_robot_config()
+
+
+@pytest.fixture(scope="session")
+def robot(config: RobotConfig) -> RobotModel:
+    """The Pinocchio model of the UR5 with its probe (shared: tests must not change it)."""
+    return RobotModel(config.tool)
 
 
 def node_spec(name: str, **overrides: object) -> NodeSpec:

@@ -14,7 +14,6 @@ from imp_ros.core.control.admittance import AdmittanceGains, admittance_velociti
 from imp_ros.core.control.controller import CONTROL_MODES, ControllerParams
 from imp_ros.core.control.impedance import ImpedanceGains, impedance_torques
 from imp_ros.core.control.inverse_kinematics import home_joint_positions, solve_tool_down
-from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.control.tool_task import task_jacobian
 from imp_ros.core.planning.fields import cruise_speed
 from imp_ros.core.planning.planner import PlannerParams
@@ -130,11 +129,6 @@ def test_trace_ends_with_the_state_that_reached_the_target():
 
 
 # --- the null-space posture must not move the tool ----------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return RobotModel(CONFIG.tool)
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,6 @@ import pytest
 
 from imp_ros.core.control.inverse_kinematics import home_joint_positions
 from imp_ros.core.control.robot_model import RobotModel
-from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.robot_description import ToolSpec
 from imp_ros.core.scenario import parse_scenario
 from imp_ros.sim.world import SimWorld
@@ -18,16 +17,6 @@ CONFIGURATIONS = 25
 SEED = 20240611
 RELATIVE_TOLERANCE = 0.01  # 1 % of the norm
 POSITION_TOLERANCE = 1e-6  # m
-
-
-@pytest.fixture(scope="module")
-def config():
-    return load_robot_config()
-
-
-@pytest.fixture(scope="module")
-def robot(config):
-    return RobotModel(config.tool)
 
 
 @pytest.fixture(scope="module")

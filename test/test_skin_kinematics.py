@@ -21,16 +21,6 @@ POSITION_TOLERANCE = 1e-3  # m, asked for; the two models agree to ~1e-9
 
 
 @pytest.fixture(scope="module")
-def config():
-    return load_robot_config()
-
-
-@pytest.fixture(scope="module")
-def robot(config):
-    return RobotModel(config.tool)
-
-
-@pytest.fixture(scope="module")
 def layout():
     return load_layout(default_layout_path())
 

@@ -11,8 +11,6 @@ import numpy as np
 import pytest
 
 from imp_ros import paths
-from imp_ros.core.control.robot_model import RobotModel
-from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.skin.calibration import TareRefused, from_si, load_calibration
 from imp_ros.core.skin.layout import default_layout_path, load_layout
 from imp_ros.core.skin.protocol import STATUS_FAULT, SkinFrame, encode_frame
@@ -44,11 +42,6 @@ def layout():
 @pytest.fixture(scope="module")
 def calibration():
     return load_calibration(paths.repo_root() / "config" / "skin" / "calibration.yaml")
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return RobotModel(load_robot_config().tool)
 
 
 @pytest.fixture
