@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import signal
+import socket
 import sys
 import time
 from datetime import datetime
@@ -65,13 +66,24 @@ def load_graph(path: Path) -> list[NodeSpec]:
     return specs
 
 
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing is bound to now (the kernel's pick)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: Scenario, bag: Path) -> None:
-    """The run's parameters: scenario, timing mode, control mode, bag path, and ``--param`` extras."""
+    """The run's parameters: scenario, timing mode, control mode, bag path, the skin link's port (a free
+    one, so that runs side by side do not share it), and ``--param`` extras."""
+    skin_port = free_udp_port()
     run = {
-        "fake_hardware": {"scenario": scenario.source, "realtime": not args.fast, "gui": args.gui},
+        "fake_hardware": {"scenario": scenario.source, "realtime": not args.fast, "gui": args.gui,
+                          "skin_port": skin_port},
         "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast},
         "planner": {"scenario": scenario.source},
-        "driver_bridge": {"transport_latency": 0.0},  # the fake hardware sends each frame with its instant's state
+        # the fake hardware sends each frame with its instant's state: no least latency
+        "driver_bridge": {"transport_latency": 0.0, "udp_port": skin_port},
         RECORDER: {"output": str(bag), "use_sim_time": True},
     }
     for extra in args.param:
