@@ -70,6 +70,10 @@ class SimWorld:
             client.setCollisionFilterGroupMask(self.robot, link, ARM_COLLISION_GROUP, -1)  # still collides with all
         self.reset_robot(np.asarray(initial_joint_positions, dtype=float))
         self.table = self._add_table(scenario)
+        # The base is bolted where the table begins (it overlaps the table's edge by a few cm): no contact
+        # between them, which would cost the solver 7 resting contacts every step for nothing.
+        for link in (-1, self.link_indices["base_link"]):
+            client.setCollisionFilterPair(self.robot, self.table, link, -1, enableCollision=0)
         self.specs = scenario.objects
         self.bodies = [self._add_object(obj, scenario.table.height) for obj in scenario.objects]
         self._anchors = np.array([[o.x, o.y] for o in scenario.objects]).reshape(-1, 2)
