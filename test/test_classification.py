@@ -1,0 +1,79 @@
+"""Classification of contact models: fixed, movable, elastic or unknown."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from imp_ros.core.understanding.classification import CLASSES, ClassificationError, ClassifierParams, classify
+from imp_ros.core.understanding.estimation import batch_estimate
+
+
+def push(stiffness: float, damping: float, constant: float, travel: float, seed: int = 0, n: int = 300):
+    """Pairs of a push over ``travel`` m with a wavering speed; returns the estimate, max F and span."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 3.0, n)
+    dx = travel * (t / 3.0 + 0.05 * np.sin(4.0 * t))
+    v = travel * (1.0 / 3.0 + 0.2 * np.cos(4.0 * t))
+    force = stiffness * dx + damping * v + constant + rng.normal(0.0, 0.1, n)
+    measured_dx = dx + rng.normal(0.0, 1e-4, n)
+    return batch_estimate(measured_dx, v + rng.normal(0.0, 1e-3, n), force), float(force.max()), float(np.ptp(measured_dx))
+
+
+@pytest.mark.parametrize("stiffness,damping", [(50.0, 1.0), (300.0, 10.0), (2000.0, 30.0)])
+def test_spring_with_damping_is_elastic(stiffness, damping):
+    est, force, span = push(stiffness, damping, 0.0, 10.0 / stiffness + 0.01)
+    assert classify(est, force, span) == "elastic"
+
+
+@pytest.mark.parametrize("friction", [1.0, 8.0, 20.0])
+def test_sliding_under_a_constant_force_is_movable(friction):
+    est, force, span = push(0.0, 0.5, friction, 0.05)
+    assert classify(est, force, span) == "movable"
+
+
+def test_no_displacement_under_the_probing_force_is_fixed_whatever_the_fit():
+    est, _, _ = push(0.0, 0.0, 0.0, 0.0)
+    assert classify(est, 6.0, 0.001) == "fixed"
+    assert classify(est, 4.0, 0.001) == "unknown"  # not pushed hard enough yet
+
+
+def test_a_moving_object_without_confidence_is_unknown():
+    est, force, span = push(300.0, 10.0, 0.0, 0.05, n=10)
+    assert est.confidence == 0.0
+    assert classify(est, force, span) == "unknown"
+
+
+def test_a_weak_spring_under_friction_is_movable():
+    est, force, span = push(30.0, 0.0, 10.0, 0.02)  # spring share 0.6 N of 10.6 N
+    assert est.stiffness == pytest.approx(30.0, rel=0.2)
+    assert classify(est, force, span) == "movable"
+
+
+def test_stiffness_below_the_elastic_minimum_is_movable():
+    est, force, span = push(10.0, 0.0, 0.0, 0.5)
+    assert classify(est, force, span, ClassifierParams(elastic_stiffness=20.0)) == "movable"
+    assert classify(est, force, span, ClassifierParams(elastic_stiffness=5.0)) == "elastic"
+
+
+def test_every_result_is_a_class():
+    est, force, span = push(100.0, 1.0, 1.0, 0.1)
+    assert classify(est, force, span) in CLASSES and CLASSES[0] == "unknown"
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -1.0])
+def test_bad_force_or_span_is_refused(bad):
+    est, _, _ = push(100.0, 1.0, 1.0, 0.1)
+    with pytest.raises(ClassificationError, match="max_force"):
+        classify(est, bad, 0.1)
+    with pytest.raises(ClassificationError, match="displacement_span"):
+        classify(est, 5.0, bad)
+
+
+@pytest.mark.parametrize("field,value", [("fixed_displacement", 0.0), ("min_force", math.nan),
+                                         ("confidence_threshold", 1.5), ("spring_share", -0.1)])
+def test_bad_parameters_are_refused(field, value):
+    with pytest.raises(ClassificationError, match=field):
+        ClassifierParams(**{field: value})
