@@ -1,0 +1,240 @@
+"""Robust circle fit of an object's outline (paper III-A: objects "defined by plane geometry").
+
+Paper → code: an object O_i of the object domain 𝒪 is a disc in the table plane, centre c [m] (2,)
+and radius r [m]; its side points p_j [m] have the geometric residual e_j = ‖p_j − c‖ − r [m].
+
+Steps of ``fit_circle``:
+
+1. consensus (MSAC): circles through random point triples; the one with the most support
+   Σ_j w_j max(0, 1 − e_j²/τ²) (τ = ``inlier_threshold``, w_j the point weights: a count that favours
+   tight fits) picks the inlier set |e_j| < τ. This drops
+   stray points (a flickering taxel, a point of a neighbouring object).
+2. algebraic start (Kåsa): the least-squares solution of 2 c·p + (r² − ‖c‖²) = ‖p‖² on the inliers.
+3. geometric refinement: Gauss–Newton on
+       Σ_j w_j ρ(e_j / σ) + ((r − r₀) / σ_r)²,  r ∈ [r_min, r_max]
+   with ρ Tukey's biweight, σ̂ = 1.4826 × the median |e_j| (a robust σ, re-estimated each iteration)
+   and r₀ ± σ_r a prior on the radius. A redescending loss, because on a short arc a stray point off
+   the arc's ends has the leverage to bend the circle (Huber's loss still follows it). The inliers of
+   the refined circle (|e_j| < 3.5 σ̂ and < τ) are refitted while they change (up to 4 fits).
+   A point whose leverage h_j = w_j ψ_j J_j Σ J_jᵀ / σ̂² on (c, r) exceeds max(0.3, 9/k) is dropped
+   too (Σ the covariance, ψ_j the biweight): a lone point far along the circle, a stray that happens
+   to lie within τ of it, would otherwise decide the radius of a short arc alone. The skin sees the
+   side of an object that faces the arm, often an arc of less than 90°: the radius of a short arc
+   is ill-conditioned (the data fix the arc's sagitta, r φ²/2 for a half-angle φ), and the prior then
+   carries it; with a wide arc the data outweigh it.
+4. curvature check: the fit must explain the inliers better than a straight line by more than
+   ``min_curvature_evidence`` (in units of the residual variance, a χ² with 1 dof): otherwise the
+   side of the line the object lies on is unknown and there is no fit.
+
+Uncertainty: the covariance (JᵀWJ/σ̂² + prior)⁻¹ of (c, r), with σ̂² the inliers' residual variance
+(at least ``noise_floor``²). ``arc_span`` [rad] is 2π minus the largest angular gap between inliers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+RANSAC_TRIALS = 64
+RANSAC_SEED = 0  # fixed: the same points always give the same fit
+MAX_ITERATIONS = 30
+STEP_TOLERANCE = 1e-7  # m
+MAX_REFITS = 4
+MAX_LEVERAGE = 0.3  # a point whose own leverage on (c, r) exceeds max(this, 3·3/k) is dropped
+INLIER_SCALES = 3.5  # an inlier of the refined circle is within this many σ̂
+TUKEY_C = 4.685  # Tukey's biweight constant, in units of σ̂ (95 % efficiency on clean data)
+
+
+class CircleFitError(ValueError):
+    """Points or weights that cannot be fitted: wrong shape, NaN or inf, negative weights."""
+
+
+@dataclass(frozen=True)
+class RadiusPrior:
+    """What is known of object radii before seeing them [m]: bounds and a nominal value r₀ ± σ_r."""
+
+    minimum: float = 0.02
+    maximum: float = 0.15
+    nominal: float = 0.05
+    spread: float = 0.03
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.minimum <= self.nominal <= self.maximum < np.inf and self.spread > 0.0):
+            raise CircleFitError(f"radius prior: expected 0 < minimum <= nominal <= maximum < inf and spread > 0, "
+                                 f"got {self}")
+
+
+@dataclass(frozen=True)
+class FitParams:
+    """Settings of ``fit_circle`` [m unless stated]."""
+
+    noise_floor: float = 0.0002  # least σ̂: exact data would make any bend significant
+    inlier_threshold: float = 0.002  # |e| below it is an inlier of a consensus circle (and at most 3.5 σ̂)
+    min_points: int = 5  # fewer inliers: no fit
+    min_curvature_evidence: float = 25.0  # (RSS_line − RSS_circle) / σ̂², 5 σ
+    prior: RadiusPrior = RadiusPrior()
+
+
+@dataclass(frozen=True)
+class CircleFit:
+    """A fitted object outline: c [m], r [m] and their standard deviations [m]."""
+
+    centre: np.ndarray  # (2,) m
+    radius: float  # m
+    centre_std: float  # m, along the worst direction
+    radius_std: float  # m
+    rms_residual: float  # m, over the inliers
+    arc_span: float  # rad, angular extent of the inliers about the centre
+    inliers: np.ndarray  # (k,) bool
+
+
+def _checked(points: np.ndarray, weights: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise CircleFitError(f"points: expected shape (k, 2), got {points.shape}")
+    if not np.isfinite(points).all():
+        raise CircleFitError(f"points: {int((~np.isfinite(points)).any(axis=1).sum())} of {len(points)} not finite")
+    weights = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=float)
+    if weights.shape != (len(points),) or not (np.isfinite(weights).all() and (weights >= 0.0).all()):
+        raise CircleFitError(f"weights: expected {len(points)} finite values >= 0, got shape {weights.shape}")
+    return points, weights
+
+
+def circles_through(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Circumcircles of triangles (a, b, c) (m, 2) [m]: centres (m, 2), radii (m,) (inf when collinear)."""
+    ab, ac = b - a, c - a
+    det = 2.0 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
+    sq_ab, sq_ac = np.sum(ab * ab, axis=1), np.sum(ac * ac, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = np.stack([ac[:, 1] * sq_ab - ab[:, 1] * sq_ac, ab[:, 0] * sq_ac - ac[:, 0] * sq_ab], axis=1) / det[:, None]
+    radii = np.where(det != 0.0, np.linalg.norm(offset, axis=1), np.inf)
+    return a + np.nan_to_num(offset), radii
+
+
+def consensus(points: np.ndarray, weights: np.ndarray, params: FitParams) -> np.ndarray:
+    """Inlier mask (k,) of the best-supported circle through three of the points (all points if none)."""
+    k = len(points)
+    rng = np.random.default_rng(RANSAC_SEED)
+    triples = rng.integers(0, k, (RANSAC_TRIALS, 3))
+    centres, radii = circles_through(points[triples[:, 0]], points[triples[:, 1]], points[triples[:, 2]])
+    usable = (radii > 0.5 * params.prior.minimum) & (radii < 2.0 * params.prior.maximum)
+    if not usable.any():
+        return np.ones(k, dtype=bool)
+    centres, radii = centres[usable], radii[usable]
+    residual = np.linalg.norm(points[None, :, :] - centres[:, None, :], axis=2) - radii[:, None]
+    support = np.clip(1.0 - np.square(residual / params.inlier_threshold), 0.0, None)
+    return np.abs(residual[np.argmax(support @ weights)]) < params.inlier_threshold
+
+
+def kasa_fit(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """Algebraic circle (c [m], r [m]): weighted least squares of 2 c·p + (r² − ‖c‖²) = ‖p‖²; None if singular."""
+    design = np.column_stack([2.0 * points, np.ones(len(points))])
+    root = np.sqrt(weights)[:, None]
+    solution, _, rank, _ = np.linalg.lstsq(design * root, np.sum(points**2, axis=1) * root[:, 0], rcond=None)
+    if rank < 3:
+        return None
+    centre = solution[:2]
+    squared = solution[2] + centre @ centre
+    return (centre, float(np.sqrt(squared))) if squared > 0.0 else None
+
+
+def starting_circle(points: np.ndarray, weights: np.ndarray, prior: RadiusPrior) -> tuple[np.ndarray, float]:
+    """Kåsa's circle with its radius clipped to the prior's bounds, the centre kept on the same side of
+    the points (along the points' principal normal when Kåsa is singular)."""
+    mean = np.average(points, axis=0, weights=weights)
+    algebraic = kasa_fit(points, weights)
+    if algebraic is not None:
+        centre, radius = algebraic
+        if prior.minimum <= radius <= prior.maximum:
+            return centre, radius
+        direction = centre - mean
+    else:
+        direction = np.linalg.svd(points - mean)[2][-1]
+    radius = float(np.clip(prior.nominal if algebraic is None else algebraic[1], prior.minimum, prior.maximum))
+    return mean + direction / max(np.linalg.norm(direction), 1e-12) * radius, radius
+
+
+def robust_scale(residual: np.ndarray, floor: float) -> float:
+    """σ̂ [m]: 1.4826 × the median absolute residual (the normal σ for clean data), at least ``floor``."""
+    return max(floor, 1.4826 * float(np.median(np.abs(residual))))
+
+
+def linearised(points: np.ndarray, x: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """At (c_x, c_y, r) = x [m]: residuals e_j [m], their Jacobian J_j (k, 3) and biweights ψ_j at scale σ̂ [m]."""
+    offset = points - x[:2]
+    distance = np.maximum(np.linalg.norm(offset, axis=1), 1e-12)
+    residual = distance - x[2]
+    jacobian = np.column_stack([-offset / distance[:, None], -np.ones(len(points))])
+    biweight = np.square(np.clip(1.0 - np.square(residual / (TUKEY_C * scale)), 0.0, None))
+    return residual, jacobian, biweight
+
+
+def refine(points: np.ndarray, weights: np.ndarray, centre: np.ndarray, radius: float,
+           params: FitParams) -> tuple[np.ndarray, float]:
+    """Iteratively reweighted Gauss–Newton on Σ w_j ρ(e_j/σ̂) + ((r − r₀)/σ_r)², r kept in the prior's
+    bounds: (c_x, c_y, r) [m] (3,) and σ̂ [m]."""
+    prior = params.prior
+    x = np.array([centre[0], centre[1], radius])
+    for _ in range(MAX_ITERATIONS):
+        scale = robust_scale(linearised(points, x, 1.0)[0], params.noise_floor)
+        residual, jacobian, biweight = linearised(points, x, scale)
+        w = weights * biweight
+        gradient = jacobian.T @ (w * residual) / scale**2 + np.array([0.0, 0.0, (x[2] - prior.nominal) / prior.spread**2])
+        step = -np.linalg.solve(information(jacobian, w, scale, prior) + 1e-9 * np.eye(3), gradient)
+        x = x + step
+        x[2] = np.clip(x[2], prior.minimum, prior.maximum)
+        if np.linalg.norm(step) < STEP_TOLERANCE:
+            break
+    return x, scale
+
+
+def information(jacobian: np.ndarray, w: np.ndarray, scale: float, prior: RadiusPrior) -> np.ndarray:
+    """Information matrix (3, 3) [1/m²] of (c_x, c_y, r): Σ w_j J_jᵀJ_j / σ̂² + the radius prior's."""
+    return (jacobian * w[:, None]).T @ jacobian / scale**2 + np.diag([0.0, 0.0, 1.0 / prior.spread**2])
+
+
+def arc_span(points: np.ndarray, centre: np.ndarray) -> float:
+    """Angular extent [rad] of points about ``centre``: 2π minus the largest gap between their bearings."""
+    bearings = np.sort(np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0]))
+    gaps = np.diff(np.append(bearings, bearings[0] + 2.0 * np.pi))
+    return float(2.0 * np.pi - gaps.max())
+
+
+def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: FitParams = FitParams()) -> CircleFit | None:
+    """The outline (centre, radius) [m] of the points (k, 2) [m], each with weight w_j >= 0 (default 1);
+    None when fewer than ``min_points`` inliers remain or they do not bend enough to tell the side.
+    Raises CircleFitError on points or weights that are not finite or of the wrong shape."""
+    points, weights = _checked(points, weights)
+    if np.count_nonzero(weights) < max(3, params.min_points):
+        return None
+    inliers = consensus(points, weights, params) & (weights > 0.0)
+    for _ in range(MAX_REFITS):  # refit on the inliers of the refined circle while they change
+        used = inliers
+        if used.sum() < max(3, params.min_points):
+            return None
+        centre, radius = starting_circle(points[used], weights[used], params.prior)
+        x, scale = refine(points[used], weights[used], centre, radius, params)
+        residual, jacobian, biweight = linearised(points, x, scale)
+        covariance = np.linalg.inv(information(jacobian[used], (weights * biweight)[used], scale, params.prior))
+        leverage = weights * biweight * np.einsum("ij,jk,ik->i", jacobian, covariance, jacobian) / scale**2
+        inliers = ((np.abs(residual) < min(params.inlier_threshold, INLIER_SCALES * scale)) & (weights > 0.0)
+                   & (leverage < max(MAX_LEVERAGE, 9.0 / used.sum())))
+        if (inliers == used).all():
+            break
+    centre, radius, inliers = x[:2], float(x[2]), used
+    chosen, w = points[inliers], weights[inliers]
+    rss_circle = float(w @ residual[inliers] ** 2)
+    mean = np.average(chosen, axis=0, weights=w)
+    normal = np.linalg.svd((chosen - mean) * np.sqrt(w)[:, None], full_matrices=False)[2][-1]
+    rss_line = float(w @ ((chosen - mean) @ normal) ** 2)
+    variance = max(params.noise_floor**2, rss_circle / max(w.sum() - 3.0, 1.0))
+    if (rss_line - rss_circle) / variance < params.min_curvature_evidence:
+        return None
+    _, jacobian, biweight = linearised(chosen, x, np.sqrt(variance))
+    covariance = np.linalg.inv(information(jacobian, w * biweight, np.sqrt(variance), params.prior))
+    return CircleFit(centre=centre, radius=radius,
+                     centre_std=float(np.sqrt(np.linalg.eigvalsh(covariance[:2, :2])[-1])),
+                     radius_std=float(np.sqrt(covariance[2, 2])),
+                     rms_residual=float(np.sqrt(rss_circle / w.sum())),
+                     arc_span=arc_span(chosen, centre), inliers=inliers)
