@@ -9,17 +9,13 @@ import pytest
 
 from imp_ros.core.understanding.classification import CLASSES, ClassificationError, ClassifierParams, classify
 from imp_ros.core.understanding.estimation import batch_estimate
+from imp_ros.core.understanding.estimation_benchmark import probe_pairs
 
 
 def push(stiffness: float, damping: float, constant: float, travel: float, seed: int = 0, n: int = 300):
-    """Pairs of a push over ``travel`` m with a wavering speed; returns the estimate, max F and span."""
-    rng = np.random.default_rng(seed)
-    t = np.linspace(0.0, 3.0, n)
-    dx = travel * (t / 3.0 + 0.05 * np.sin(4.0 * t))
-    v = travel * (1.0 / 3.0 + 0.2 * np.cos(4.0 * t))
-    force = stiffness * dx + damping * v + constant + rng.normal(0.0, 0.1, n)
-    measured_dx = dx + rng.normal(0.0, 1e-4, n)
-    return batch_estimate(measured_dx, v + rng.normal(0.0, 1e-3, n), force), float(force.max()), float(np.ptp(measured_dx))
+    """The estimate, max F [N] and displacement span [m] of a probe over ``travel`` m."""
+    dx, v, force = probe_pairs(np.array([stiffness, damping, constant]), travel, n=n, seed=seed)
+    return batch_estimate(dx, v, force), float(force.max()), float(np.ptp(dx))
 
 
 @pytest.mark.parametrize("stiffness,damping", [(50.0, 1.0), (300.0, 10.0), (2000.0, 30.0)])

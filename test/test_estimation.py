@@ -16,19 +16,16 @@ from imp_ros.core.understanding.estimation import (
     batch_estimate,
     regressors,
 )
+from imp_ros.core.understanding.estimation_benchmark import bench_estimation, probe_pairs
 
 THETA = np.array([500.0, 10.0, 2.0])  # K [N/m], D [N·s/m], C [N]
 
 
 def pairs(n: int, seed: int, theta: np.ndarray = THETA, force_noise: float = 0.2, sensor_noise: float = 0.0,
-          duration: float = 4.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Δx a ramp plus a sinusoid, ẋ its exact derivative (independent measurements), noisy forces."""
-    rng = np.random.default_rng(seed)
-    t = np.linspace(0.0, duration, n)
-    dx = 0.01 * t + 0.004 * np.sin(3.0 * t)
-    v = 0.01 + 0.012 * np.cos(3.0 * t)
-    force = theta[0] * dx + theta[1] * v + theta[2] + rng.normal(0.0, force_noise, n)
-    return dx + rng.normal(0.0, sensor_noise, n), v + rng.normal(0.0, sensor_noise, n), force
+          travel: float = 0.04, wobble: float = 0.1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 4 s probe: Δx a ramp plus a sinusoid, ẋ its exact derivative, both with ``sensor_noise``."""
+    return probe_pairs(theta, travel, n=n, duration=4.0, wobble=wobble, displacement_noise=sensor_noise,
+                       velocity_noise=sensor_noise, force_noise=force_noise, seed=seed)
 
 
 def recursive(dx: np.ndarray, v: np.ndarray, force: np.ndarray, forgetting: float = 1.0) -> RecursiveEstimator:
@@ -187,3 +184,41 @@ def test_confidence_needs_min_pairs_and_a_bounded_condition():
     assert batch_estimate(dx, v, force, ConfidenceParams(min_pairs=31)).confidence == 0.0
     assert batch_estimate(dx, v, force, ConfidenceParams(max_condition=1.0)).confidence == 0.0
     assert batch_estimate(dx, v, force).confidence > 0.0
+
+
+def test_confidence_rises_with_excitation():
+    narrow, wide = (batch_estimate(*pairs(200, 14, force_noise=1.0, travel=travel)) for travel in (0.01, 0.04))
+    assert narrow.confidence < wide.confidence
+    still, wobbling = (batch_estimate(*pairs(200, 14, force_noise=1.0, wobble=w)) for w in (0.01, 0.1))
+    assert still.confidence < wobbling.confidence
+
+
+def test_confidence_falls_with_the_residual():
+    quiet, noisy = (batch_estimate(*pairs(200, 15, force_noise=noise)) for noise in (0.1, 2.0))
+    assert noisy.noise_std > quiet.noise_std and noisy.confidence < quiet.confidence
+
+
+def test_declared_displacement_noise_counts_the_stiffness_bias():
+    stiff = np.array([2000.0, 10.0, 0.0])
+    dx, v, force = probe_pairs(stiff, 0.005, n=1000, displacement_noise=5e-4, velocity_noise=1e-3, seed=16)
+    est = batch_estimate(dx, v, force)
+    assert est.stiffness < 0.9 * stiff[0]  # least squares: noise in Δx biases K towards 0
+    assert est.confidence > 0.8  # ... which the residual alone does not show
+    declared = batch_estimate(dx, v, force, ConfidenceParams(displacement_noise=5e-4, velocity_noise=1e-3))
+    assert declared.confidence < 0.5
+    longer = probe_pairs(stiff, 0.02, n=1000, displacement_noise=5e-4, velocity_noise=1e-3, seed=16)
+    settled = batch_estimate(*longer, ConfidenceParams(displacement_noise=5e-4, velocity_noise=1e-3))
+    assert settled.confidence > 0.8 and settled.stiffness == pytest.approx(stiff[0], rel=0.05)
+
+
+@pytest.mark.parametrize("field,value", [("min_pairs", 3), ("max_condition", 0.5), ("tolerance", 0.0),
+                                         ("displacement_noise", -1e-3), ("velocity_noise", math.nan)])
+def test_bad_confidence_parameters_are_refused(field, value):
+    with pytest.raises(EstimationError, match=field):
+        ConfidenceParams(**{field: value})
+
+
+def test_benchmark_classifies_random_objects_and_reports_costs():
+    result = bench_estimation(objects=40)
+    assert result["classification_accuracy"] >= 0.98 and result["stiffness_error_pct_max"] < 10.0
+    assert 0.0 < result["update_us_mean"] < 50.0 and 0.0 < result["estimate_us_mean"] < 500.0

@@ -14,6 +14,11 @@ classifies an object once the perception confidence σ is met. The rules are our
 - movable: friction-like — it moved and the force did not build up with the displacement: the
   rest. The constant force is not tested on its own: on a steady push D·ẋ and C are nearly
   collinear, while their sum (the sliding force) and K are well determined.
+
+``displacement_span`` is the caller's: the range of the contact point's displacement along n since
+contact began. The range of raw samples grows with their noise and number (≈ 6 standard
+deviations over 300 samples), so it should come from filtered positions when the noise is not
+well below ``fixed_displacement``.
 """
 
 from __future__ import annotations

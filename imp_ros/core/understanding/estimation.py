@@ -1,6 +1,7 @@
 """Contact-model estimation (paper III-A, eqs. 5, 9–15): least squares for θ = [K, D, C] per object.
 
-Paper → code (displayed equations of III-A counted from the target domain, eq. 1):
+Paper → code (the displayed equations counted from the target domain, eq. 1, in the reference
+text; each is quoted, so another numbering can be matched):
 
 - eq. 5, ψ = [Δx_m, ẋ, F_m]: ``displacement``, ``velocity``, ``force``; h = [Δx_m, ẋ_m, 1] is the
   regressor row (``regressors``) and y = F_m the output.
@@ -9,7 +10,8 @@ Paper → code (displayed equations of III-A counted from the target domain, eq.
 - eqs. 10–14, θ̂ = (HᵀH)⁻¹HᵀY: solved without forming HᵀH — a QR (batch) or a Givens-rotation
   update of the same triangular factor R (recursive), then an SVD of R with scaled columns.
 - eq. 15, J1 = Yᵀ(I − H(HᵀH)⁻¹Hᵀ)Y: ``criterion``, the residual sum of squares [N²].
-- σ(θ, θ⁻¹), the perception confidence of II-B: ``confidence`` (the formula is ours, below).
+- σ(θ, θ⁻¹), the perception confidence of the contact-modelling problem (section II):
+  ``confidence`` (the paper gives no formula; ours is below).
 
 Our reading of the model: per object, scalar pairs along the push direction n (unit, in the table
 plane): Δx_m [m] the contact point's displacement along n since contact began (the paper's eq. 6
@@ -33,7 +35,7 @@ force F_rms — and
 
     σ = exp(−max(u_K, u_D, u_F̄) / (F_rms · tolerance)),
 
-set to 0 with fewer than ``min_pairs`` pairs or a condition above ``max_condition``. It rises as
+set to 0 with fewer than ``min_pairs`` (weighted) pairs or a condition above ``max_condition``. It rises as
 pairs accumulate (the standard errors shrink as 1/√n) and with excitation (a wider span of a
 regressor determines its coefficient better), and falls with the residual. Measuring each
 coefficient through its contribution, not its relative error, keeps σ meaningful for a movable
@@ -41,6 +43,13 @@ object (K ≈ 0, no relative error) and for a coefficient whose contribution is 
 defaults, σ ≥ 0.8 (the classifier's threshold) means every part is known to within 4.5 % of the
 rms force: for a spring pushed from contact onset, std(K)/K ≲ 2.6 %, so K is within 10 % with a
 margin of about 4 standard errors.
+
+Least squares takes all noise to be in F. Noise of standard deviation s_x in the measured Δx
+biases K towards 0 by the factor ≈ s_x² / var⊥(Δx) (errors in variables; var⊥ the weighted
+variance of Δx not explained by ẋ and 1, = 1 / (Σλ^k [(HᵀH)⁻¹]_00)), which the residual does not
+reveal: with 0.5 mm of noise on a 5 mm push K came out 11 % low at σ = 0.85. When the regressors'
+noise is declared (``ConfidenceParams.displacement_noise``, ``velocity_noise``), u_K and u_D add
+that bias, |K| s_x² / var⊥(Δx) · span(Δx) (and likewise for D), to the standard error.
 
 Before 4 pairs (no residual degree of freedom) an estimate has σ̂ = ∞, an infinite covariance and
 confidence 0; malformed input (NaN, ±inf, mismatched shapes) raises ``EstimationError`` in the
@@ -70,13 +79,27 @@ class EstimationError(ValueError):
 class ConfidenceParams:
     """Gates and scale of the perception confidence σ.
 
-    min_pairs: pairs needed before σ > 0; max_condition: largest condition of the column-scaled
-    regressors still trusted; tolerance: relative uncertainty (of the rms force) at which σ = 1/e.
+    min_pairs: (weighted) pairs needed before σ > 0; max_condition: largest condition of the
+    column-scaled regressors still trusted; tolerance: relative uncertainty (of the rms force) at
+    which σ = 1/e; displacement_noise [m], velocity_noise [m/s]: the regressors' measurement noise
+    (standard deviations), when known, for the errors-in-variables bias (0: not counted).
     """
 
     min_pairs: int = 20
     max_condition: float = 1e6
     tolerance: float = 0.2
+    displacement_noise: float = 0.0
+    velocity_noise: float = 0.0
+
+    def __post_init__(self) -> None:
+        """min_pairs ≥ 4 (σ̂ needs a residual degree of freedom), max_condition ≥ 1, tolerance > 0, noises ≥ 0."""
+        checks = (("min_pairs", self.min_pairs, self.min_pairs >= 4), ("max_condition", self.max_condition,
+                  self.max_condition >= 1.0), ("tolerance", self.tolerance, self.tolerance > 0.0),
+                  ("displacement_noise", self.displacement_noise, self.displacement_noise >= 0.0),
+                  ("velocity_noise", self.velocity_noise, self.velocity_noise >= 0.0))
+        for name, value, valid in checks:
+            if not (math.isfinite(value) and valid):
+                raise EstimationError(f"{name}: out of range, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -129,20 +152,34 @@ def regressors(displacement: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     return np.column_stack((dx, v, np.ones_like(dx)))
 
 
-def relative_uncertainty(covariance: np.ndarray, mean_regressor: np.ndarray, displacement_span: float,
-                         velocity_span: float, force_scale: float) -> float:
-    """max(u_K, u_D, u_F̄) / F_rms (dimensionless; ∞ when Σ is not finite or F_rms = 0), see module docstring."""
-    if not (np.all(np.isfinite(covariance)) and force_scale > 0.0):
+def relative_uncertainty(
+    theta: np.ndarray,
+    inverse_gram: np.ndarray,
+    variance: float,
+    weight: float,
+    mean_regressor: np.ndarray,
+    spans: tuple[float, float],
+    force_scale: float,
+    params: ConfidenceParams,
+) -> float:
+    """max(u_K, u_D, u_F̄) / F_rms, dimensionless (see the module docstring); ∞ when undetermined.
+
+    inverse_gram: (HᵀH)⁻¹; variance σ̂² [N²]; spans: (Δx [m], ẋ [m/s]); force_scale F_rms [N].
+    A coefficient's contribution counts its standard error and its errors-in-variables bias.
+    """
+    if not (force_scale > 0.0 and math.isfinite(variance) and np.all(np.isfinite(inverse_gram))):
         return math.inf
-    u_k = math.sqrt(max(covariance[0, 0], 0.0)) * displacement_span
-    u_d = math.sqrt(max(covariance[1, 1], 0.0)) * velocity_span
-    u_mean = math.sqrt(max(float(mean_regressor @ covariance @ mean_regressor), 0.0))
-    return max(u_k, u_d, u_mean) / force_scale
+    parts = [math.sqrt(max(variance * float(mean_regressor @ inverse_gram @ mean_regressor), 0.0))]
+    for j, (span, noise) in enumerate(zip(spans, (params.displacement_noise, params.velocity_noise))):
+        standard_error = math.sqrt(max(variance * inverse_gram[j, j], 0.0))
+        bias = abs(float(theta[j])) * noise * noise * weight * inverse_gram[j, j]
+        parts.append((standard_error + bias) * span)
+    return max(parts) / force_scale
 
 
-def confidence(pairs: int, condition: float, relative: float, params: ConfidenceParams) -> float:
-    """σ = exp(−relative / tolerance) ∈ [0, 1], 0 below ``min_pairs`` or above ``max_condition``."""
-    if pairs < params.min_pairs or not condition <= params.max_condition or not math.isfinite(relative):
+def confidence(weight: float, condition: float, relative: float, params: ConfidenceParams) -> float:
+    """σ = exp(−relative / tolerance) ∈ [0, 1]; 0 below ``min_pairs`` (weighted) or above ``max_condition``."""
+    if weight < params.min_pairs or not condition <= params.max_condition or not math.isfinite(relative):
         return 0.0
     return math.exp(-relative / params.tolerance)
 
@@ -152,19 +189,17 @@ def estimate_from_factor(
     projected: np.ndarray,
     remainder: float,
     pairs: int,
-    weight: float,
-    mean_regressor: np.ndarray,
+    sums: tuple[float, float, float, float],
     spans: tuple[float, float],
-    force_scale: float,
     params: ConfidenceParams,
 ) -> ContactModelEstimate:
     """The estimate from H = QR: R (3, 3), z = QᵀY (3,), remainder ‖(I − QQᵀ)Y‖² [N²], and the data summary.
 
+    sums: weighted (Σλ^k, ΣΔx [m], Σẋ [m/s], ΣF² [N²]); spans: (Δx span [m], ẋ span [m/s]).
     θ̂ = R⁻¹z through the SVD of R D⁻¹ (minimum-norm when rank-deficient); J1 = remainder +
-    ‖z − Rθ̂‖² (eq. 15, exact also when R is singular); weight: Σλ^k; spans: (Δx span [m], ẋ span
-    [m/s]); force_scale: rms force [N].
+    ‖z − Rθ̂‖² (eq. 15, exact also when R is singular).
     """
-    scale = np.linalg.norm(factor, axis=0)
+    scale = np.sqrt((factor * factor).sum(axis=0))
     scale[scale == 0.0] = 1.0
     u, s, vt = np.linalg.svd(factor / scale)
     kept = s > RANK_TOLERANCE * s[0]
@@ -173,19 +208,23 @@ def estimate_from_factor(
     theta = (vt.T @ (inverse * (u.T @ projected))) / scale
     misfit = projected - factor @ theta
     criterion = float(remainder + misfit @ misfit)
-    dof = weight - 3.0
-    variance = criterion / dof if dof > 0.0 else math.inf
-    if bool(np.all(kept)) and math.isfinite(variance):
-        root = vt.T * inverse / scale[:, None]
-        covariance = variance * (root @ root.T)
+    weight, displacement_sum, velocity_sum, force_square_sum = sums
+    variance = criterion / (weight - 3.0) if weight > 3.0 else math.inf
+    full_rank = bool(kept.all())
+    root = vt.T * inverse / scale[:, None]
+    inverse_gram = root @ root.T if full_rank else np.full((3, 3), math.inf)
+    covariance = variance * inverse_gram if full_rank and math.isfinite(variance) else np.full((3, 3), math.inf)
+    if weight > 0.0:
+        mean = np.array([displacement_sum / weight, velocity_sum / weight, 1.0])
+        force_scale = math.sqrt(force_square_sum / weight)
     else:
-        covariance = np.full((3, 3), math.inf)
-    relative = relative_uncertainty(covariance, mean_regressor, spans[0], spans[1], force_scale)
+        mean, force_scale = np.zeros(3), 0.0
+    relative = relative_uncertainty(theta, inverse_gram, variance, weight, mean, spans, force_scale, params)
     return ContactModelEstimate(
         theta=theta, covariance=covariance, criterion=criterion, noise_std=math.sqrt(variance),
         pairs=pairs, weight=float(weight), condition=condition, displacement_span=float(spans[0]),
-        velocity_span=float(spans[1]), force_scale=float(force_scale),
-        confidence=confidence(pairs, condition, relative, params),
+        velocity_span=float(spans[1]), force_scale=force_scale,
+        confidence=confidence(weight, condition, relative, params),
     )
 
 
@@ -206,11 +245,9 @@ def batch_estimate(displacement: np.ndarray, velocity: np.ndarray, force: np.nda
     q, factor = np.linalg.qr(np.vstack((h, np.zeros((max(3 - n, 0), 3)))))
     projected = q[:n].T @ y
     outside = y - q[:n] @ projected
-    if n == 0:
-        return estimate_from_factor(factor, projected, 0.0, 0, 0.0, np.zeros(3), (0.0, 0.0), 0.0, params)
-    return estimate_from_factor(factor, projected, float(outside @ outside), n, float(n), h.mean(axis=0),
-                                (float(np.ptp(h[:, 0])), float(np.ptp(h[:, 1]))),
-                                math.sqrt(float(y @ y) / n), params)
+    sums = (float(n), float(h[:, 0].sum()), float(h[:, 1].sum()), float(y @ y))
+    spans = (float(np.ptp(h[:, 0])), float(np.ptp(h[:, 1]))) if n else (0.0, 0.0)
+    return estimate_from_factor(factor, projected, float(outside @ outside), n, sums, spans, params)
 
 
 class RecursiveEstimator:
@@ -232,7 +269,7 @@ class RecursiveEstimator:
         self._rows = [[0.0] * 4 for _ in range(3)]  # [R | z], upper triangular
         self._remainder = 0.0
         self._weight = 0.0
-        self._sums = [0.0, 0.0, 0.0]  # λ-weighted Σ Δx, Σ ẋ, Σ F²
+        self._sums = [0.0, 0.0, 0.0]  # λ-weighted ΣΔx, Σẋ, ΣF²
         self._low = [math.inf, math.inf]
         self._high = [-math.inf, -math.inf]
         self.pairs = 0
@@ -274,10 +311,6 @@ class RecursiveEstimator:
     def estimate(self) -> ContactModelEstimate:
         """The current θ̂ with covariance, J1, σ̂ and confidence (confidence 0 before 4 pairs)."""
         rows = np.array(self._rows)
-        weight = self._weight
-        if self.pairs == 0:
-            return estimate_from_factor(rows[:, :3], rows[:, 3], 0.0, 0, 0.0, np.zeros(3), (0.0, 0.0), 0.0, self.params)
-        mean = np.array([self._sums[0] / weight, self._sums[1] / weight, 1.0])
-        spans = (self._high[0] - self._low[0], self._high[1] - self._low[1])
-        return estimate_from_factor(rows[:, :3], rows[:, 3], self._remainder, self.pairs, weight, mean, spans,
-                                    math.sqrt(self._sums[2] / weight), self.params)
+        spans = (self._high[0] - self._low[0], self._high[1] - self._low[1]) if self.pairs else (0.0, 0.0)
+        return estimate_from_factor(rows[:, :3], rows[:, 3], self._remainder, self.pairs,
+                                    (self._weight, *self._sums), spans, self.params)
