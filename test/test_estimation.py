@@ -96,6 +96,24 @@ def test_forgetting_tracks_a_change_of_stiffness():
     assert tracking.estimate().weight == pytest.approx(1.0 / (1.0 - 0.98), rel=1e-3)
 
 
+@given(st.sampled_from([0.9, 0.97, 0.995]), st.integers(0, 1000))
+def test_forgetting_equals_weighted_least_squares(forgetting, seed):
+    dx, v, force = pairs(150, seed, force_noise=1.0)
+    weights = np.sqrt(forgetting ** np.arange(149, -1, -1))
+    expected = np.linalg.lstsq(regressors(dx, v) * weights[:, None], force * weights, rcond=None)[0]
+    est = recursive(dx, v, force, forgetting).estimate()
+    np.testing.assert_allclose(est.theta, expected, rtol=1e-8)
+    assert est.weight == pytest.approx(float(np.sum(weights ** 2)))
+    residual = (force - regressors(dx, v) @ expected) * weights
+    assert est.criterion == pytest.approx(float(residual @ residual), rel=1e-8)
+
+
+def test_overflowing_forces_give_no_confidence():
+    dx, v, _ = pairs(100, 17)
+    with np.errstate(over="ignore"):  # finite forces whose squares overflow: J1 and F_rms are ∞
+        assert batch_estimate(dx, v, np.full(100, 1e200) * (1.0 + dx)).confidence == 0.0
+
+
 def test_confidence_rises_as_pairs_accumulate():
     dx, v, force = pairs(1000, 7, force_noise=1.0)
     estimator, sigmas = RecursiveEstimator(), []

@@ -92,7 +92,8 @@ class ConfidenceParams:
     velocity_noise: float = 0.0
 
     def __post_init__(self) -> None:
-        """min_pairs ≥ 4 (σ̂ needs a residual degree of freedom), max_condition ≥ 1, tolerance > 0, noises ≥ 0."""
+        """min_pairs ≥ 4 (σ̂ needs a residual degree of freedom), max_condition ≥ 1, tolerance > 0,
+        noises ≥ 0."""
         checks = (("min_pairs", self.min_pairs, self.min_pairs >= 4), ("max_condition", self.max_condition,
                   self.max_condition >= 1.0), ("tolerance", self.tolerance, self.tolerance > 0.0),
                   ("displacement_noise", self.displacement_noise, self.displacement_noise >= 0.0),
@@ -167,7 +168,7 @@ def relative_uncertainty(
     inverse_gram: (HᵀH)⁻¹; variance σ̂² [N²]; spans: (Δx [m], ẋ [m/s]); force_scale F_rms [N].
     A coefficient's contribution counts its standard error and its errors-in-variables bias.
     """
-    if not (force_scale > 0.0 and math.isfinite(variance) and np.all(np.isfinite(inverse_gram))):
+    if not (0.0 < force_scale < math.inf and math.isfinite(variance) and np.all(np.isfinite(inverse_gram))):
         return math.inf
     parts = [math.sqrt(max(variance * float(mean_regressor @ inverse_gram @ mean_regressor), 0.0))]
     for j, (span, noise) in enumerate(zip(spans, (params.displacement_noise, params.velocity_noise))):
@@ -276,7 +277,8 @@ class RecursiveEstimator:
         self.rejected = 0
 
     def update(self, displacement: float, velocity: float, force: float) -> bool:
-        """Add one pair (Δx_m [m], ẋ_m [m/s], F_m [N]); a non-finite one is rejected and counted. Returns whether accepted."""
+        """Add one pair (Δx_m [m], ẋ_m [m/s], F_m [N]); whether accepted (a non-finite pair is
+        rejected and counted in ``rejected``)."""
         if not (math.isfinite(displacement) and math.isfinite(velocity) and math.isfinite(force)):
             self.rejected += 1
             return False
