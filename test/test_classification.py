@@ -12,9 +12,10 @@ from imp_ros.core.understanding.estimation import batch_estimate
 from imp_ros.core.understanding.estimation_benchmark import probe_pairs
 
 
-def push(stiffness: float, damping: float, constant: float, travel: float, seed: int = 0, n: int = 300):
+def push(stiffness: float, damping: float, constant: float, travel: float, seed: int = 0, n: int = 300,
+         wobble: float = 0.05):
     """The estimate, max F [N] and displacement span [m] of a probe over ``travel`` m."""
-    dx, v, force = probe_pairs(np.array([stiffness, damping, constant]), travel, n=n, seed=seed)
+    dx, v, force = probe_pairs(np.array([stiffness, damping, constant]), travel, n=n, wobble=wobble, seed=seed)
     return batch_estimate(dx, v, force), float(force.max()), float(np.ptp(dx))
 
 
@@ -28,6 +29,13 @@ def test_spring_with_damping_is_elastic(stiffness, damping):
 def test_sliding_under_a_constant_force_is_movable(friction):
     est, force, span = push(0.0, 0.5, friction, 0.05)
     assert classify(est, force, span) == "movable"
+
+
+@pytest.mark.parametrize("stiffness,damping,constant,kind", [(0.0, 1.0, 6.0, "movable"), (400.0, 10.0, 0.0, "elastic")])
+def test_a_steady_push_is_classified_though_damping_and_constant_force_are_collinear(stiffness, damping, constant, kind):
+    est, force, span = push(stiffness, damping, constant, 0.03, wobble=0.0)
+    assert est.condition > 10.0  # ẋ ≈ constant: D and C nearly inseparable, K and their sum are not
+    assert classify(est, force, span) == kind
 
 
 def test_no_displacement_under_the_probing_force_is_fixed_whatever_the_fit():
