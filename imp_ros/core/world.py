@@ -1,7 +1,7 @@
 """Domains of the paper's 2D world (section III-A) used by the planner.
 
-    ε(x)  local energy domain: the disc of radius r_p (``energy_radius``, m) about the tool x(t)   (eq. 4)
-    g*    the target g mapped onto ε by the minimum-distance principle                          (eqs. 21–22)
+    ε(x)  local energy domain: the disc of radius r_p (``energy_radius``, m) about the tool x(t)   (eq. 3)
+    g*    the target g mapped onto ε by the minimum-distance principle                          (eqs. 29–30)
     𝒢     target domain: the disc of radius r_g (``tolerance``, m) about g                        (eq. 1)
 """
 
@@ -11,7 +11,7 @@ import numpy as np
 
 
 def local_target(tool: np.ndarray, target: np.ndarray, energy_radius: float) -> np.ndarray:
-    """g* [m]: ``target`` itself if inside ε(tool), else the point of ε's boundary closest to it (eq. 22)."""
+    """g* [m]: ``target`` itself if inside ε(tool), else the point of ε's boundary closest to it (eq. 30)."""
     offset = target - tool
     distance = float(np.linalg.norm(offset))
     if distance <= energy_radius:

@@ -1,4 +1,4 @@
-"""Admittance mode (paper eq. 34): q̇* from the planner's velocity change Δv.
+"""Admittance mode (paper eq. 40): q̇* from the planner's velocity change Δv.
 
 The paper writes q̇* = J⁻¹(Δv + J̇ q̇). Read physically: Δv is the change of tool velocity the
 planner asks for over its period, relative to the measured tool velocity ẋ, so the commanded

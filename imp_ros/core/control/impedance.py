@@ -1,4 +1,4 @@
-"""Impedance mode (paper eqs. 29, 33): τ* = J₅ᵀ F₅ + Nᵀ τ_posture + C(q, q̇)q̇ + G(q).
+"""Impedance mode (paper eqs. 35, 38–39): τ* = J₅ᵀ F₅ + Nᵀ τ_posture + C(q, q̇)q̇ + G(q).
 
     F₅ = [F*_x, F*_y, 0, 0, 0] + Λ₅ a_hold      force of the planner plus the height/tilt hold
     a_hold = ω_h² e − 2 ω_h ė                   critically damped hold, e from tool_task.hold_error
@@ -6,7 +6,7 @@
     Nᵀ = I − J₅ᵀ (M⁻¹ J₅ᵀ Λ₅)ᵀ                   dynamically consistent null-space projector
     τ_posture = M (ω_p² (q₀ − q) − 2 ω_p q̇)     posture in the remaining direction (tool yaw)
 
-F*_x, F*_y [N] are the planar force the planner asks for (eq. 27, F* = −∇U).
+F*_x, F*_y [N] are the planar force the planner asks for (eq. 34, F* = −∇U).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Rigid-body model of the arm (Pinocchio): kinematics and dynamics of one control cycle.
 
-Symbols of the paper (eqs. 29, 31) and their names here:
+Symbols of the paper (eqs. 35, 36) and their names here:
     q, q̇        joint_positions [rad], joint_velocities [rad/s]
     M(q)        mass_matrix [kg·m²]
     C(q, q̇)q̇ + G(q)   nonlinear_effects [N·m]  (Coriolis, centrifugal and gravity torques)

@@ -1,7 +1,7 @@
 """Energy fields of the reactive planner (section III-B) and their forces F = −∇U.
 
-    U_g*(x) = ½ k_g |x* − x|²      attraction to the planned state       (eq. 12)   k_g: attraction_gain [N/m]
-    U_f(x)  = ½ k_d (x* − x)·ẋ     viscosity of the free-motion domain    (eq. 13)   k_d: viscous_gain [N·s/m]
+    U_g*(x) = ½ k_g |x* − x|²      attraction to the planned state       (eq. 16)   k_g: attraction_gain [N/m]
+    U_f(x)  = ½ k_d (x* − x)·ẋ     viscosity of the free-motion domain    (eq. 17)   k_d: viscous_gain [N·s/m]
 
 The viscous field's force is the damping −k_d ẋ (the power it dissipates is k_d ẋ²). With both,
 a tool far from g* cruises at v = k_g r_p / k_d: k_g and k_d set cruising speed and stiffness.

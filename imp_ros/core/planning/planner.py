@@ -1,8 +1,8 @@
 """The reactive planner (section III-C): one tick maps the measured tool state to F* or Δv.
 
     x*  = g*                               planned state (free-space part: no contact fields yet)
-    F*  = −∇U = k_g (x* − x) − k_d ẋ        eq. 27, bounded by ``max_force``
-    Δv  = F* T / m_a                        eqs. 31–32 integrated over the tick T with the virtual mass m_a
+    F*  = −∇U = k_g (x* − x) − k_d ẋ        eq. 34, bounded by ``max_force``
+    Δv  = F* T / m_a                        eqs. 36–37 integrated over the tick T with the virtual mass m_a
 
 The targets of the scenario are visited in order: a target counts as reached when the tool enters
 its target domain (distance ≤ tolerance); then the next one becomes active. After the last one the
