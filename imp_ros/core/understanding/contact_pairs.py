@@ -1,0 +1,240 @@
+"""Stimulus–response pairs of a contact (paper III-A, eqs. 5–8), from calibrated skin readings and joint states.
+
+Paper symbols and their names here (one scalar per pair, along the push direction n):
+    ψ(t) = [Δx_m, ẋ_m, F_m]ᵀ  (eq. 5)   ContactPair(displacement, velocity, force)
+    p_m   contact point (eq. 6)          ``point``: force-weighted centroid of the contact taxels [m]
+    Δx_m  (eq. 6)                        displacement = (p_m(t) − p_m(t₀))·n [m], t₀ the episode's first reading
+    ẋ_m = J(q) q̇  (eq. 7)                velocity = (J_c(q) q̇)·n [m/s], J_c the Jacobian of the contact
+                                         taxels' link at p_m (LOCAL_WORLD_ALIGNED): v_link + ω × (p_m − o_link)
+    F_m = R F_z  (eq. 8)                 force = Σ f_i n_i·n [N] over the contact taxels (taxel normals n_i
+                                         already rotated to the world frame by the bridge)
+    then y = F_m = K Δx_m + D ẋ_m + C, θ = [K, D, C] (estimation.py).
+
+Readings of the paper that are ours:
+- Eq. 6 writes Δx_{m,t} = p_{m,t} − p_{m,t−1}, a step; the text after it collects Δx_m(0:t) "from the
+  beginning of contact". A spring force needs the displacement since the contact began, so Δx is
+  measured from the episode's first reading t₀.
+- The pairs are scalar, along n: the unit table-plane direction in which the arm presses into the
+  object, the force-weighted mean outward normal of the contact taxels over the confirming readings,
+  fixed for the episode (−n is the direction of the force the object exerts on the arm). F is then
+  the force the arm exerts on the object along n, > 0 while pressing, so K > 0 for an elastic object.
+- ẋ comes from q̇ through the Jacobian, never from differencing positions: the regressors Δx and ẋ
+  are separate measurements, so K and D are separable (the authors' code made ẋ a fixed multiple of Δx).
+
+Bad data is rejected and counted (``PairCounters``), never folded into a pair:
+- non-finite stamp, q, q̇ or contact-taxel value, or an invalid taxel (no VALID bit, non-finite force)
+  within ``cluster_separation`` of the contact, whose share of the force is unknown (``nonfinite``);
+  a stale reading; a stamp not after the previous one;
+- the table: a contact taxel whose normal points down (n_z < −``table_normal_z``) or whose position is
+  within ``table_clearance`` of the table top: the reading is rejected whole;
+- two objects at once: contact taxels more than ``cluster_separation`` apart in the table plane, or
+  two of them whose horizontal normals are more than ``max_normal_angle`` apart;
+- flicker: pairs start after ``confirm_readings`` consecutive usable contact readings (a miss before
+  that ends the episode, counted in ``flickers``); once confirmed, more than ``max_gap`` readings in a
+  row without a usable contact end it (the next episode restarts Δx).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.skin.layout import SkinLayout
+from imp_ros.core.skin.taxel_stream import STATUS_CONTACT, STATUS_VALID, TaxelReading
+
+REJECTIONS = ("nonfinite", "stale", "out_of_order", "table", "ambiguous", "unconfirmed")
+
+
+@dataclass(frozen=True)
+class ContactPair:
+    """One ψ(t): stamp [s], displacement Δx [m], velocity ẋ [m/s], force F [N] along ``direction``;
+    ``point`` (2,) [m] the contact point in the table plane, ``direction`` (2,) the unit push direction n;
+    ``episode``: the number of its contact episode (Δx restarts with each)."""
+
+    stamp: float
+    displacement: float
+    velocity: float
+    force: float
+    point: np.ndarray
+    direction: np.ndarray
+    episode: int
+
+
+@dataclass(frozen=True)
+class PairParams:
+    """Rejection rules (SI units): see the module docstring."""
+
+    confirm_readings: int = 3
+    max_gap: int = 10  # readings (50 ms at 200 Hz): a bounce or a stick–slip separation is the same contact
+    table_clearance: float = 0.005  # m above the table top
+    table_normal_z: float = 0.7  # a normal with n_z < −0.7 (within 45° of straight down) faces the table
+    cluster_separation: float = 0.03  # m, largest table-plane spread of one contact
+    max_normal_angle: float = math.radians(60.0)  # rad, largest angle between two contact taxels' normals
+
+    def __post_init__(self) -> None:
+        if self.confirm_readings < 1 or self.max_gap < 0:
+            raise ValueError(f"confirm_readings >= 1 and max_gap >= 0 expected, got {self.confirm_readings}, "
+                             f"{self.max_gap}")
+
+
+@dataclass
+class PairCounters:
+    """What the builder did with each reading: pairs made, readings without contact, rejections by reason."""
+
+    pairs: int = 0
+    no_contact: int = 0
+    episodes: int = 0  # contact episodes begun
+    flickers: int = 0  # episodes that ended before they were confirmed
+    rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECTIONS, 0))
+
+
+@dataclass
+class _Episode:
+    """One contact: its first point, the normals summed while confirming, the run and gap lengths."""
+
+    origin: np.ndarray  # (2,) m, p_m(t₀)
+    normal_sum: np.ndarray  # (2,) force-weighted horizontal normals of the confirming readings
+    readings: int = 1
+    gap: int = 0
+    direction: np.ndarray | None = None  # (2,) n, fixed at confirmation
+
+
+def horizontal_unit(vectors: np.ndarray) -> np.ndarray:
+    """The table-plane parts (k, 2) of vectors (k, 3), normalised (zero where there is none)."""
+    planar = vectors[:, :2]
+    norms = np.linalg.norm(planar, axis=1, keepdims=True)
+    return np.divide(planar, norms, out=np.zeros_like(planar), where=norms > 1e-9)
+
+
+def is_ambiguous(positions: np.ndarray, normals: np.ndarray, separation: float, max_angle: float) -> bool:
+    """Whether contact taxels (positions [m], unit normals, (k, 3)) look like more than one object:
+    table-plane spread above ``separation`` [m] or two horizontal normals more than ``max_angle`` [rad] apart."""
+    planar = positions[:, :2]
+    spread = np.linalg.norm(planar[:, None, :] - planar[None, :, :], axis=2).max()
+    directions = horizontal_unit(normals)
+    return bool(spread > separation or (directions @ directions.T).min() < math.cos(max_angle))
+
+
+def point_velocity(robot: RobotModel, data: pin.Data, frame: int, q: np.ndarray, v: np.ndarray,
+                   point: np.ndarray) -> np.ndarray:
+    """Linear velocity [m/s] (3,) of the arm's material point at ``point`` [m] on link frame ``frame``:
+    J_c(q) q̇ = v_o + ω × (p − o), the frame's twist (LOCAL_WORLD_ALIGNED) at q [rad], q̇ [rad/s]."""
+    pin.forwardKinematics(robot.model, data, q, v)
+    origin = pin.updateFramePlacement(robot.model, data, frame).translation
+    twist = pin.getFrameVelocity(robot.model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+    return twist.linear + np.cross(twist.angular, point - origin)
+
+
+class ContactPairBuilder:
+    """Skin readings and joint states in, ContactPairs out (one per usable reading of a confirmed contact)."""
+
+    def __init__(self, robot: RobotModel, layout: SkinLayout, table_height: float,
+                 params: PairParams = PairParams()) -> None:
+        """``table_height`` [m]: the table top's z in the world frame."""
+        self.robot, self.params, self.table_height = robot, params, table_height
+        self.counters = PairCounters()
+        self.last_rejection: str | None = None
+        self._data = robot.model.createData()  # its own: never disturbs the caller's computations
+        self._frame_of_id = {int(i): robot.model.getFrameId(link) for i, link in zip(layout.ids, layout.links)}
+        self._episode: _Episode | None = None
+        self._last_stamp = -math.inf
+
+    @property
+    def in_contact(self) -> bool:
+        """Whether a confirmed contact episode is going on."""
+        return self._episode is not None and self._episode.direction is not None
+
+    def update(self, reading: TaxelReading, joint_positions: np.ndarray,
+               joint_velocities: np.ndarray) -> ContactPair | None:
+        """The pair of one reading with the joint state q [rad], q̇ [rad/s] at its stamp, or None
+        (no contact, or rejected: ``last_rejection`` names the reason, counted in ``counters``)."""
+        self.last_rejection = None
+        contact = reading.subset((reading.status & STATUS_CONTACT) != 0)
+        reason = self._rejection(reading, contact, joint_positions, joint_velocities)
+        if reason is not None:
+            self.counters.rejected[reason] += 1
+            self.last_rejection = reason
+            self._miss()
+            return None
+        self._last_stamp = reading.stamp
+        if contact.ids.size == 0:
+            self.counters.no_contact += 1
+            self._miss()
+            return None
+        weights = contact.force / contact.force.sum()
+        centroid = weights @ contact.positions
+        episode = self._continue(centroid[:2], weights @ horizontal_unit(contact.normals))
+        if episode.direction is None:
+            self.counters.rejected["unconfirmed"] += 1
+            self.last_rejection = "unconfirmed"
+            return None
+        n = episode.direction
+        frame = self._frame_of_id[int(contact.ids[np.argmax(contact.force)])]
+        velocity = point_velocity(self.robot, self._data, frame, np.asarray(joint_positions, dtype=float),
+                                  np.asarray(joint_velocities, dtype=float), centroid)
+        force = float(contact.force @ (horizontal_unit(contact.normals) @ n))
+        self.counters.pairs += 1
+        return ContactPair(reading.stamp, float((centroid[:2] - episode.origin) @ n), float(velocity[:2] @ n),
+                           force, centroid[:2].copy(), n.copy(), self.counters.episodes)
+
+    def _rejection(self, reading: TaxelReading, contact: TaxelReading, q: np.ndarray, v: np.ndarray) -> str | None:
+        values = (np.asarray(q, dtype=float), np.asarray(v, dtype=float), contact.positions, contact.normals,
+                  contact.force)
+        if not math.isfinite(reading.stamp) or not all(np.all(np.isfinite(x)) for x in values):
+            return "nonfinite"
+        if reading.stale:
+            return "stale"
+        if reading.stamp <= self._last_stamp:
+            return "out_of_order"
+        if contact.ids.size == 0:
+            return None
+        p = self.params
+        if self._invalid_near(reading, contact.positions):
+            return "nonfinite"
+        if np.any(contact.normals[:, 2] < -p.table_normal_z) or \
+                np.any(contact.positions[:, 2] < self.table_height + p.table_clearance):
+            return "table"
+        if is_ambiguous(contact.positions, contact.normals, p.cluster_separation, p.max_normal_angle):
+            return "ambiguous"
+        return None
+
+    def _invalid_near(self, reading: TaxelReading, contact_positions: np.ndarray) -> bool:
+        """Whether a taxel without a valid reading (no VALID bit or a non-finite force) lies within
+        ``cluster_separation`` of a contact taxel: that contact's force may be incomplete."""
+        invalid = ((reading.status & STATUS_VALID) == 0) | ~np.isfinite(reading.force)
+        if not invalid.any():
+            return False
+        planar = reading.positions[invalid, :2]
+        distance = np.linalg.norm(planar[:, None, :] - contact_positions[None, :, :2], axis=2)
+        return bool(np.any(~np.isfinite(distance)) or distance.min() <= self.params.cluster_separation)
+
+    def _continue(self, point: np.ndarray, normal: np.ndarray) -> _Episode:
+        """The episode this contact reading belongs to (a new one if none), advanced by it."""
+        episode = self._episode
+        if episode is None:
+            self.counters.episodes += 1
+            self._episode = episode = _Episode(origin=point.copy(), normal_sum=normal.copy())
+        elif episode.direction is None:
+            episode.readings += 1
+            episode.normal_sum += normal
+        episode.gap = 0
+        if episode.direction is None and episode.readings >= self.params.confirm_readings:
+            episode.direction = episode.normal_sum / np.linalg.norm(episode.normal_sum)
+        return episode
+
+    def _miss(self) -> None:
+        """A reading without a usable contact: it ends an unconfirmed episode (a flicker) at once, a
+        confirmed one after more than ``max_gap`` in a row."""
+        episode = self._episode
+        if episode is None:
+            return
+        episode.gap += 1
+        if episode.direction is None:
+            self.counters.flickers += 1
+            self._episode = None
+        elif episode.gap > self.params.max_gap:
+            self._episode = None

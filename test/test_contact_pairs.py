@@ -1,0 +1,177 @@
+"""Contact pairs ψ = [Δx, ẋ, F] from skin readings (imp_ros.core.understanding.contact_pairs), on synthetic
+readings: what each pair holds, and every kind of bad data rejected and counted, never made into a pair."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from imp_ros.core.control.inverse_kinematics import home_joint_positions
+from imp_ros.core.skin.layout import default_layout_path, load_layout
+from imp_ros.core.skin.taxel_kinematics import TaxelKinematics
+from imp_ros.core.skin.taxel_stream import STATUS_CONTACT, STATUS_VALID, TaxelReading
+from imp_ros.core.understanding.contact_pairs import ContactPairBuilder, PairParams
+
+LAYOUT = load_layout(default_layout_path())
+TOOL = np.flatnonzero(np.array(LAYOUT.links) == "tool")
+Q = np.zeros(6)
+HALF = math.radians(22.5)
+SIDES = np.array([[math.cos(HALF), math.sin(HALF), 0.0], [math.cos(HALF), -math.sin(HALF), 0.0]])  # 45° apart
+PARAMS = PairParams(confirm_readings=3, max_gap=2)
+
+
+def reading(stamp: float, positions, normals=SIDES, forces=(1.5, 1.5), stale: bool = False) -> TaxelReading:
+    """A reading of len(forces) tool taxels (world positions [m], normals, forces [N]) and one untouched taxel."""
+    positions = np.vstack([np.asarray(positions, dtype=float).reshape(-1, 3), [[0.3, 0.3, 0.3]]])
+    normals = np.vstack([np.asarray(normals, dtype=float).reshape(-1, 3), [[0.0, 1.0, 0.0]]])
+    forces = np.append(np.asarray(forces, dtype=float), 0.0)
+    status = np.where(forces > 0.2, STATUS_VALID | STATUS_CONTACT, STATUS_VALID).astype(np.uint8)
+    rows = TOOL[: forces.size]
+    return TaxelReading(stamp, 0, LAYOUT.ids[rows], positions, normals, np.full(forces.size, np.inf), forces, status,
+                        stale)
+
+
+def side_contact(x: float) -> np.ndarray:
+    """Two taxels 6 mm apart across the push direction +x, at x [m], 5 cm above the table."""
+    return np.array([[x, 0.003, 0.05], [x, -0.003, 0.05]])
+
+
+def no_contact(stamp: float) -> TaxelReading:
+    return reading(stamp, side_contact(0.4), forces=(0.0, 0.0))
+
+
+@pytest.fixture
+def builder(robot) -> ContactPairBuilder:
+    return ContactPairBuilder(robot, LAYOUT, table_height=0.0, params=PARAMS)
+
+
+def test_displacement_is_the_contact_points_travel_along_the_push_direction_since_contact_began(builder):
+    pairs = [builder.update(reading(0.005 * k, side_contact(0.45 + 0.001 * k)), Q, Q) for k in range(8)]
+    assert pairs[0] is None and pairs[1] is None and pairs[2] is not None
+    made = pairs[2:]
+    np.testing.assert_allclose([p.displacement for p in made], 0.001 * np.arange(2, 8), atol=1e-12)
+    np.testing.assert_allclose([p.direction for p in made], [[1.0, 0.0]] * 6, atol=1e-12)
+    np.testing.assert_allclose(made[-1].point, [0.457, 0.0], atol=1e-12)
+    np.testing.assert_allclose([p.force for p in made], 3.0 * math.cos(HALF), rtol=1e-12)
+    assert builder.counters.pairs == 6 and builder.counters.rejected["unconfirmed"] == 2
+
+
+def test_force_is_the_taxel_forces_along_the_force_weighted_push_direction(builder):
+    for k in range(3):
+        pair = builder.update(reading(0.005 * k, side_contact(0.45), forces=(3.0, 1.0)), Q, Q)
+    weighted = 3.0 * SIDES[0, :2] + 1.0 * SIDES[1, :2]
+    n = weighted / np.linalg.norm(weighted)
+    np.testing.assert_allclose(pair.direction, n, atol=1e-12)
+    assert pair.force == pytest.approx(3.0 * SIDES[0, :2] @ n + 1.0 * SIDES[1, :2] @ n, rel=1e-12)
+    np.testing.assert_allclose(pair.point, [0.45, 0.003 * (3 - 1) / 4], atol=1e-12)
+
+
+def test_velocity_is_the_arm_points_velocity_from_joint_velocities_not_from_differenced_positions(robot, config):
+    builder = ContactPairBuilder(robot, LAYOUT, 0.0, PARAMS)
+    kinematics = TaxelKinematics(LAYOUT, robot)
+    q = home_joint_positions(robot, config, 0.0)
+    qdot = np.array([0.3, -0.2, 0.4, 0.5, -0.3, 0.6])
+    rows = TOOL[[7, 8]]  # two side taxels of the probe, 22.5° apart
+    forces = (2.0, 1.0)
+
+    def centroid(joints: np.ndarray) -> np.ndarray:
+        return np.average(kinematics.world_taxels(joints)[0][rows], axis=0, weights=forces)
+
+    positions, normals = (a[rows] for a in kinematics.world_taxels(q))
+    for k in range(3):
+        pair = builder.update(reading(0.005 * k, positions, normals, forces), q, qdot)
+    eps = 1e-6
+    expected = (centroid(q + eps * qdot) - centroid(q - eps * qdot)) / (2 * eps)
+    assert pair.velocity == pytest.approx(expected[:2] @ pair.direction, rel=1e-5, abs=1e-9)
+    assert abs(pair.velocity) > 0.05
+
+    still = ContactPairBuilder(robot, LAYOUT, 0.0, PARAMS)  # the contact point moves, the joints report q̇ = 0
+    pairs = [still.update(reading(0.005 * k, side_contact(0.45 + 0.002 * k)), q, np.zeros(6)) for k in range(5)]
+    assert [p.velocity for p in pairs[2:]] == [0.0, 0.0, 0.0]
+    assert pairs[-1].displacement == pytest.approx(0.008)
+
+
+def test_a_contact_shorter_than_the_confirmation_makes_no_pair_and_counts_a_flicker(builder):
+    stamp = 0.0
+    for run in (1, 2, 1, 2):
+        for _ in range(run):
+            stamp += 0.005
+            assert builder.update(reading(stamp, side_contact(0.45)), Q, Q) is None
+        stamp += 0.005
+        assert builder.update(no_contact(stamp), Q, Q) is None
+    assert builder.counters.flickers == 4 and builder.counters.pairs == 0 and builder.counters.episodes == 4
+    assert builder.counters.rejected["unconfirmed"] == 6 and builder.counters.no_contact == 4
+
+
+def test_a_short_gap_keeps_the_episode_and_a_long_one_restarts_the_displacement(builder):
+    stamp = iter(0.005 * k for k in range(1, 100))
+    for _ in range(3):
+        builder.update(reading(next(stamp), side_contact(0.45)), Q, Q)
+    for _ in range(PARAMS.max_gap):
+        builder.update(no_contact(next(stamp)), Q, Q)
+    pair = builder.update(reading(next(stamp), side_contact(0.452)), Q, Q)
+    assert pair.displacement == pytest.approx(0.002) and pair.episode == 1 and builder.in_contact
+    for _ in range(PARAMS.max_gap + 1):
+        builder.update(no_contact(next(stamp)), Q, Q)
+    assert not builder.in_contact
+    again = [builder.update(reading(next(stamp), side_contact(0.46 + 0.001 * k)), Q, Q) for k in range(3)]
+    assert again[:2] == [None, None]
+    assert again[2].episode == 2 and again[2].displacement == pytest.approx(0.002)
+    assert builder.counters.episodes == 2 and builder.counters.flickers == 0
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("where", ["force", "position", "normal", "joint_position", "joint_velocity", "stamp"])
+def test_non_finite_values_are_rejected_and_counted_not_folded_into_a_pair(builder, where, bad):
+    for k in range(3):
+        builder.update(reading(0.005 * k, side_contact(0.45)), Q, Q)
+    positions, normals, forces = side_contact(0.451), SIDES.copy(), np.array([1.5, 1.5])
+    q, qdot, stamp = Q.copy(), Q.copy(), 0.015
+    target = {"force": (forces, 0), "position": (positions, (1, 0)), "normal": (normals, (0, 1)),
+              "joint_position": (q, 2), "joint_velocity": (qdot, 3)}
+    if where == "stamp":
+        stamp = bad
+    else:
+        array, index = target[where]
+        array[index] = bad
+    assert builder.update(reading(stamp, positions, normals, forces), q, qdot) is None
+    assert builder.last_rejection == "nonfinite" and builder.counters.rejected["nonfinite"] == 1
+    pair = builder.update(reading(0.02, side_contact(0.452)), Q, Q)
+    assert pair is not None and pair.displacement == pytest.approx(0.002) and builder.counters.pairs == 2
+
+
+def test_an_invalid_taxel_far_from_the_contact_does_not_block_its_pairs(builder):
+    for k in range(3):
+        faulty = reading(0.005 * k, side_contact(0.45))
+        faulty.force[-1], faulty.status[-1] = math.nan, 0  # the untouched taxel, 30 cm away, is faulty
+        pair = builder.update(faulty, Q, Q)
+    assert pair is not None and builder.counters.rejected["nonfinite"] == 0
+
+
+def test_contact_with_the_table_is_rejected(builder):
+    tip_down = builder.update(reading(0.005, [[0.45, 0.0, 0.03]], [[0.0, 0.0, -1.0]], (2.0,)), Q, Q)
+    low = builder.update(reading(0.010, [[0.45, 0.003, 0.004], [0.45, -0.003, 0.004]]), Q, Q)
+    assert tip_down is None and low is None and builder.counters.rejected["table"] == 2
+    assert builder.counters.episodes == 0
+
+
+def test_two_objects_at_once_are_rejected_as_ambiguous_but_one_contact_along_the_probe_is_not(builder):
+    apart = np.array([[0.45, 0.03, 0.05], [0.45, -0.03, 0.05]])  # 6 cm apart across the push direction
+    opposed = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    assert builder.update(reading(0.005, apart), Q, Q) is None
+    assert builder.update(reading(0.010, side_contact(0.45), opposed), Q, Q) is None
+    assert builder.counters.rejected["ambiguous"] == 2 and builder.counters.episodes == 0
+    along = np.array([[0.45, 0.0, 0.04], [0.45, 0.0, 0.10]])  # one object touching the probe over 6 cm of height
+    pairs = [builder.update(reading(0.015 + 0.005 * k, along, [[1.0, 0.0, 0.0]] * 2), Q, Q) for k in range(3)]
+    assert pairs[-1] is not None and builder.counters.rejected["ambiguous"] == 2
+
+
+def test_stale_and_out_of_order_readings_are_rejected(builder):
+    assert builder.update(reading(0.005, side_contact(0.45), stale=True), Q, Q) is None
+    assert builder.last_rejection == "stale"
+    builder.update(reading(0.010, side_contact(0.45)), Q, Q)
+    assert builder.update(reading(0.010, side_contact(0.45)), Q, Q) is None
+    assert builder.last_rejection == "out_of_order"
+    assert builder.counters.rejected["stale"] == 1 and builder.counters.rejected["out_of_order"] == 1
