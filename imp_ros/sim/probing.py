@@ -1,0 +1,188 @@
+"""Probing one object in-process (no ROS): the skin → bridge → contact pairs → estimate chain on the fake hardware.
+
+What the graph does, in one process and in lock-step: PyBullet at ``physics_step`` with the object
+alone on the table; the LowLevelController in impedance mode every ``control_period`` (its joint
+command sent with ``episode.apply_command``); the SimulatedSkin sensed every ``skin_period`` with its
+default noise, each frame encoded as a datagram and fed to the bridge core (``TaxelStream``) with the
+joint states, arriving at the instant it was sensed (``transport_latency`` 0); each calibrated,
+time-aligned reading and the joint state of its stamp → ``ContactPairBuilder`` → pairs; the pairs →
+batch estimate of θ = [K, D, C] and its confidence as pairs accumulate → class.
+
+The probing force (our choice, not the paper's), along the push direction n from the robot base to
+the object, with a viscous term so that the arm has a speed limit in free space (impedance mode has
+no planar damping of its own):
+
+    F*(t) = (F₀ + F₁ sin 2π f t) n − b ẋ_tool,xy
+
+F₀ > F₁ > 0 keeps the arm pressing (never pulls away); F₀ + F₁ = 7 N is under the safe ~15 N and
+above the classifier's 5 N for a fixed object, and compresses the stiffest spring (2000 N/m) by
+3.5 mm, above its 2 mm fixed-object displacement; the softest (50 N/m) by 14 cm.
+Why f = 0.5 Hz, slow: the skin measures the force on the object, which includes its inertia m ẍ;
+for a sinusoid, ẍ = −ω² Δx, so the regression reads K − m ω² instead of K (ω = π rad/s, m = 0.2 kg:
+2 N/m, 4 % of the softest K = 50 N/m). Friction with the table μ m g sign(ẋ) is in phase with ẋ,
+not with Δx: it goes into D (and C while the object slides one way), not into K. Δx and ẋ are in
+quadrature, so K and D are separable. A movable object slides at about (F − μ m g)/b the whole
+time; a fixed one is pressed between 1 and 5 N.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from imp_ros.core.control.controller import ControllerParams, LowLevelController
+from imp_ros.core.control.inverse_kinematics import solve_tool_down
+from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.robot_config import RobotConfig, load_robot_config
+from imp_ros.core.scenario import ObjectSpec, Scenario, Table
+from imp_ros.core.skin.calibration import Calibration, default_calibration_path, load_calibration
+from imp_ros.core.skin.layout import SkinLayout, default_layout_path, load_layout
+from imp_ros.core.skin.protocol import encode_frame
+from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
+from imp_ros.core.understanding.classification import ClassifierParams, classify
+from imp_ros.core.understanding.contact_pairs import ContactPair, ContactPairBuilder, PairParams
+from imp_ros.core.understanding.estimation import ContactModelEstimate, RecursiveEstimator, batch_estimate
+from imp_ros.sim.episode import apply_command
+from imp_ros.sim.skin import SimulatedSkin, SkinNoise
+from imp_ros.sim.world import SimWorld
+
+CONFIDENCE_EVERY = 10  # pairs between two entries of the confidence history
+
+
+@dataclass(frozen=True)
+class ProbeParams:
+    """Probing settings: forces [N], frequency [Hz], damping [N·s/m], ramp [s], gap [m], periods [s]."""
+
+    mean_force: float = 4.0  # F₀
+    force_amplitude: float = 3.0  # F₁
+    frequency: float = 0.5  # f
+    damping: float = 60.0  # b
+    ramp: float = 0.5  # s, soft start of the force
+    gap: float = 0.002  # tool surface to object surface at the start
+    physics_step: float = 0.001
+    control_period: float = 0.002
+    skin_period: float = 0.005
+    pairs: PairParams = field(default_factory=PairParams)
+
+
+@dataclass(frozen=True)
+class ProbeResult:
+    """One probe: the pairs of its longest contact episode, θ̂ from them, the class, the confidence σ after each
+    ``CONFIDENCE_EVERY`` pairs (pairs, σ) (k, 2), the object probed, and the builder's rejections
+    and the bridge's readings."""
+
+    pairs: list[ContactPair]
+    estimate: ContactModelEstimate
+    classification: str
+    confidence_history: np.ndarray
+    truth: ObjectSpec
+    rejected: dict[str, int]
+    readings: int
+
+
+@dataclass(frozen=True)
+class SkinSetup:
+    """What every probe shares: robot model and config, skin layout and calibration."""
+
+    config: RobotConfig
+    robot: RobotModel
+    layout: SkinLayout
+    calibration: Calibration
+
+
+def default_setup() -> SkinSetup:
+    """config/robot.yaml, config/skin/layout.yaml and calibration.yaml."""
+    config = load_robot_config()
+    return SkinSetup(config, RobotModel(config.tool), load_layout(default_layout_path()),
+                     load_calibration(default_calibration_path()))
+
+
+def start_pose(setup: SkinSetup, spec: ObjectSpec, gap: float, table_height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint positions [rad] with the tool ``gap`` [m] short of the object on the line from the robot base,
+    at the working height, pointing down; and the push direction n (2,) (from the base to the object)."""
+    centre = np.array([spec.x, spec.y])
+    n = centre / np.linalg.norm(centre)
+    tip = centre - (spec.radius + setup.config.tool.radius + gap) * n
+    position = np.array([tip[0], tip[1], table_height + setup.config.tool_height])
+    return solve_tool_down(setup.robot, position, setup.config.home_yaw, np.array(setup.config.joint_guess)), n
+
+
+def probing_force(params: ProbeParams, direction: np.ndarray, time: float, tool_velocity: np.ndarray) -> np.ndarray:
+    """F* [N] (2,) at ``time`` [s]: s(t) (F₀ + F₁ sin 2π f t) n − b ẋ_xy, ``tool_velocity`` [m/s] (2,),
+    s(t) = min(1, t / ramp) the soft start."""
+    ramp = min(1.0, time / params.ramp)
+    magnitude = params.mean_force + params.force_amplitude * np.sin(2.0 * np.pi * params.frequency * time)
+    return ramp * magnitude * direction - params.damping * tool_velocity
+
+
+def confidence_history(pairs: list[ContactPair], every: int) -> np.ndarray:
+    """(pairs, σ) (k, 2) of a recursive estimate after each ``every`` pairs."""
+    estimator, history = RecursiveEstimator(), []
+    for count, pair in enumerate(pairs, start=1):
+        estimator.update(pair.displacement, pair.velocity, pair.force)
+        if count % every == 0:
+            history.append((count, estimator.estimate().confidence))
+    return np.array(history, dtype=float).reshape(-1, 2)
+
+
+def longest_episode(pairs: list[ContactPair]) -> list[ContactPair]:
+    """The pairs of the contact episode with the most pairs (Δx restarts with each episode, so one
+    regression must not mix them)."""
+    if not pairs:
+        return []
+    episodes = [p.episode for p in pairs]
+    longest = max(set(episodes), key=episodes.count)
+    return [p for p in pairs if p.episode == longest]
+
+
+def understand(pairs: list[ContactPair], classifier: ClassifierParams = ClassifierParams()
+               ) -> tuple[ContactModelEstimate, str]:
+    """θ̂ from the pairs of one episode (batch least squares) and the class it gives with their force
+    peak [N] and Δx span [m]."""
+    displacement = np.array([p.displacement for p in pairs])
+    force = np.array([p.force for p in pairs])
+    estimate = batch_estimate(displacement, np.array([p.velocity for p in pairs]), force)
+    peak, span = (float(force.max()), float(np.ptp(displacement))) if pairs else (0.0, 0.0)
+    return estimate, classify(estimate, peak, span, classifier)
+
+
+def probe_object(spec: ObjectSpec, duration: float, seed: int, params: ProbeParams = ProbeParams(),
+                 setup: SkinSetup | None = None) -> ProbeResult:
+    """Probe ``spec`` alone on a default table for ``duration`` [s] of sim time (skin noise seeded with
+    ``seed``): pairs → estimate → class. ``setup``: shared models (default: ``default_setup()``)."""
+    setup = default_setup() if setup is None else setup
+    table = Table()
+    scenario = Scenario(table=table, objects=(spec,), targets=((spec.x, spec.y),), name="probe")
+    q0, direction = start_pose(setup, spec, params.gap, table.height)
+    world = SimWorld(scenario, setup.config.tool, q0, time_step=params.physics_step)
+    controller = LowLevelController(setup.robot, ControllerParams(mode="impedance"), posture=q0)
+    skin = SimulatedSkin(world, setup.layout, setup.calibration, SkinNoise(), seed=seed)
+    stream = TaxelStream(setup.layout, setup.calibration, setup.robot, StreamParams(transport_latency=0.0))
+    builder = ContactPairBuilder(setup.robot, setup.layout, table.height, params.pairs)
+    steps_per_control = max(1, round(params.control_period / params.physics_step))
+    steps_per_frame = max(1, round(params.skin_period / params.physics_step))
+    names = setup.robot.joint_names
+    pairs: list[ContactPair] = []
+    try:
+        for step in range(round(duration / params.physics_step)):
+            time = world.time
+            if step % steps_per_frame == 0 and step > 0:
+                q, v, _ = world.joint_state()
+                reading = stream.receive_datagram(encode_frame(skin.sense()), time, time)
+                pair = None if reading is None else builder.update(reading, q, v)
+                if pair is not None:
+                    pairs.append(pair)
+            if step % steps_per_control == 0:
+                q, v, _ = world.joint_state()
+                stream.add_joint_state(time, names, q, steady_time=time)
+                _, tool_velocity = setup.robot.tool_motion(q, v)
+                controller.set_planar_force(probing_force(params, direction, time, tool_velocity[:2]), time)
+                apply_command(world, controller.compute(q, v, time))
+            world.step(1)
+    finally:
+        world.close()
+    used = longest_episode(pairs)
+    estimate, classification = understand(used)
+    return ProbeResult(used, estimate, classification, confidence_history(used, CONFIDENCE_EVERY), spec,
+                       dict(builder.counters.rejected), stream.counters.readings)
