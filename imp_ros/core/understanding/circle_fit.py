@@ -15,7 +15,8 @@ Steps of ``fit_circle``:
    with ρ Tukey's biweight, σ̂ = 1.4826 × the median |e_j| (a robust σ, re-estimated each iteration)
    and r₀ ± σ_r a prior on the radius. A redescending loss, because on a short arc a stray point off
    the arc's ends has the leverage to bend the circle (Huber's loss still follows it). The inliers of
-   the refined circle (|e_j| < 3.5 σ̂ and < τ) are refitted while they change (up to 4 fits).
+   the refined circle (|e_j| < 3.5 σ̂ and < τ) are refitted, from it, while more than 2 % of them
+   change or a point of high leverage (below) is among them (up to 4 fits).
    A point whose leverage h_j = w_j ψ_j J_j Σ J_jᵀ / σ̂² on (c, r) exceeds max(0.3, 9/k) is dropped
    too (Σ the covariance, ψ_j the biweight): a lone point far along the circle, a stray that happens
    to lie within τ of it, would otherwise decide the radius of a short arc alone. The skin sees the
@@ -39,7 +40,9 @@ import numpy as np
 RANSAC_TRIALS = 64
 RANSAC_SEED = 0  # fixed: the same points always give the same fit
 MAX_ITERATIONS = 30
-STEP_TOLERANCE = 1e-7  # m
+STEP_TOLERANCE = 1e-6  # m
+MAX_CONDITION = 1e12  # an information matrix worse conditioned than this is singular
+SETTLED = 0.02  # the inlier set is settled when at most this fraction of it changes in a refit
 MAX_REFITS = 4
 MAX_LEVERAGE = 0.3  # a point whose own leverage on (c, r) exceeds max(this, 3·3/k) is dropped
 INLIER_SCALES = 3.5  # an inlier of the refined circle is within this many σ̂
@@ -71,6 +74,7 @@ class FitParams:
 
     noise_floor: float = 0.0002  # least σ̂: exact data would make any bend significant
     inlier_threshold: float = 0.002  # |e| below it is an inlier of a consensus circle (and at most 3.5 σ̂)
+    start_window: float = 0.008  # with a start circle, the points this close to it are the first inliers
     min_points: int = 5  # fewer inliers: no fit
     min_curvature_evidence: float = 25.0  # (RSS_line − RSS_circle) / σ̂², 5 σ
     prior: RadiusPrior = RadiusPrior()
@@ -160,14 +164,19 @@ def robust_scale(residual: np.ndarray, floor: float) -> float:
     return max(floor, 1.4826 * float(np.median(np.abs(residual))))
 
 
-def linearised(points: np.ndarray, x: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """At (c_x, c_y, r) = x [m]: residuals e_j [m], their Jacobian J_j (k, 3) and biweights ψ_j at scale σ̂ [m]."""
+def linearised(points: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """At (c_x, c_y, r) = x [m]: the residuals e_j [m] (k,) and their Jacobian J_j (k, 3)."""
     offset = points - x[:2]
-    distance = np.maximum(np.linalg.norm(offset, axis=1), 1e-12)
-    residual = distance - x[2]
-    jacobian = np.column_stack([-offset / distance[:, None], -np.ones(len(points))])
-    biweight = np.square(np.clip(1.0 - np.square(residual / (TUKEY_C * scale)), 0.0, None))
-    return residual, jacobian, biweight
+    distance = np.maximum(np.sqrt(np.einsum("ij,ij->i", offset, offset)), 1e-12)
+    jacobian = np.empty((len(points), 3))
+    jacobian[:, :2] = -offset / distance[:, None]
+    jacobian[:, 2] = -1.0
+    return distance - x[2], jacobian
+
+
+def biweight(residual: np.ndarray, scale: float) -> np.ndarray:
+    """Tukey's weights ψ_j = (1 − (e_j / (c σ̂))²)² inside c σ̂, 0 outside."""
+    return np.square(np.clip(1.0 - np.square(residual / (TUKEY_C * scale)), 0.0, None))
 
 
 def refine(points: np.ndarray, weights: np.ndarray, centre: np.ndarray, radius: float,
@@ -177,9 +186,9 @@ def refine(points: np.ndarray, weights: np.ndarray, centre: np.ndarray, radius: 
     prior = params.prior
     x = np.array([centre[0], centre[1], radius])
     for _ in range(MAX_ITERATIONS):
-        scale = robust_scale(linearised(points, x, 1.0)[0], params.noise_floor)
-        residual, jacobian, biweight = linearised(points, x, scale)
-        w = weights * biweight
+        residual, jacobian = linearised(points, x)
+        scale = robust_scale(residual, params.noise_floor)
+        w = weights * biweight(residual, scale)
         gradient = jacobian.T @ (w * residual) / scale**2 + np.array([0.0, 0.0, (x[2] - prior.nominal) / prior.spread**2])
         step = -np.linalg.solve(information(jacobian, w, scale, prior) + 1e-9 * np.eye(3), gradient)
         x = x + step
@@ -194,6 +203,14 @@ def information(jacobian: np.ndarray, w: np.ndarray, scale: float, prior: Radius
     return (jacobian * w[:, None]).T @ jacobian / scale**2 + np.diag([0.0, 0.0, 1.0 / prior.spread**2])
 
 
+def inverse(information_matrix: np.ndarray) -> np.ndarray | None:
+    """The covariance (3, 3) [m²] of an information matrix, or None when it is singular (the points all
+    lie along one bearing from the centre: the circle is not determined)."""
+    if np.linalg.cond(information_matrix) > MAX_CONDITION:
+        return None
+    return np.linalg.inv(information_matrix)
+
+
 def arc_span(points: np.ndarray, centre: np.ndarray) -> float:
     """Angular extent [rad] of points about ``centre``: 2π minus the largest gap between their bearings."""
     bearings = np.sort(np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0]))
@@ -201,26 +218,43 @@ def arc_span(points: np.ndarray, centre: np.ndarray) -> float:
     return float(2.0 * np.pi - gaps.max())
 
 
-def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: FitParams = FitParams()) -> CircleFit | None:
+def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: FitParams = FitParams(),
+               start: tuple[np.ndarray, float] | None = None) -> CircleFit | None:
     """The outline (centre, radius) [m] of the points (k, 2) [m], each with weight w_j >= 0 (default 1);
-    None when fewer than ``min_points`` inliers remain or they do not bend enough to tell the side.
-    Raises CircleFitError on points or weights that are not finite or of the wrong shape."""
+    None when fewer than ``min_points`` inliers remain, they do not bend enough to tell the side, or
+    they do not determine the circle.
+    ``start``: a circle (c [m], r [m]) known to be near, e.g. the previous fit of a tracked object: the
+    points within ``start_window`` of it are the first inliers and the refinement starts from it
+    (no consensus, no algebraic start). Raises CircleFitError on points or weights that are not
+    finite or of the wrong shape."""
     points, weights = _checked(points, weights)
     if np.count_nonzero(weights) < max(3, params.min_points):
         return None
-    inliers = consensus(points, weights, params) & (weights > 0.0)
-    for _ in range(MAX_REFITS):  # refit on the inliers of the refined circle while they change
+    if start is None:
+        inliers = consensus(points, weights, params) & (weights > 0.0)
+    else:
+        inliers = (np.abs(np.linalg.norm(points - start[0], axis=1) - start[1]) < params.start_window) & (weights > 0.0)
+    for refit in range(MAX_REFITS):  # refit on the inliers of the refined circle while they change
         used = inliers
         if used.sum() < max(3, params.min_points):
             return None
-        centre, radius = starting_circle(points[used], weights[used], params.prior)
+        if refit > 0:
+            centre, radius = x[:2], float(x[2])
+        elif start is None:
+            centre, radius = starting_circle(points[used], weights[used], params.prior)
+        else:
+            centre, radius = np.asarray(start[0], dtype=float), float(np.clip(start[1], params.prior.minimum,
+                                                                               params.prior.maximum))
         x, scale = refine(points[used], weights[used], centre, radius, params)
-        residual, jacobian, biweight = linearised(points, x, scale)
-        covariance = np.linalg.inv(information(jacobian[used], (weights * biweight)[used], scale, params.prior))
-        leverage = weights * biweight * np.einsum("ij,jk,ik->i", jacobian, covariance, jacobian) / scale**2
-        inliers = ((np.abs(residual) < min(params.inlier_threshold, INLIER_SCALES * scale)) & (weights > 0.0)
-                   & (leverage < max(MAX_LEVERAGE, 9.0 / used.sum())))
-        if (inliers == used).all():
+        residual, jacobian = linearised(points, x)
+        w = weights * biweight(residual, scale)
+        covariance = inverse(information(jacobian[used], w[used], scale, params.prior))
+        if covariance is None:
+            return None
+        leverage = w * np.sum((jacobian @ covariance) * jacobian, axis=1) / scale**2
+        pinning = leverage >= max(MAX_LEVERAGE, 9.0 / used.sum())
+        inliers = (np.abs(residual) < min(params.inlier_threshold, INLIER_SCALES * scale)) & (weights > 0.0) & ~pinning
+        if not (used & pinning).any() and np.count_nonzero(inliers != used) <= SETTLED * used.sum():
             break
     centre, radius, inliers = x[:2], float(x[2]), used
     chosen, w = points[inliers], weights[inliers]
@@ -231,8 +265,10 @@ def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: Fi
     variance = max(params.noise_floor**2, rss_circle / max(w.sum() - 3.0, 1.0))
     if (rss_line - rss_circle) / variance < params.min_curvature_evidence:
         return None
-    _, jacobian, biweight = linearised(chosen, x, np.sqrt(variance))
-    covariance = np.linalg.inv(information(jacobian, w * biweight, np.sqrt(variance), params.prior))
+    covariance = inverse(information(jacobian[inliers], w * biweight(residual[inliers], np.sqrt(variance)),
+                                     np.sqrt(variance), params.prior))
+    if covariance is None:
+        return None
     return CircleFit(centre=centre, radius=radius,
                      centre_std=float(np.sqrt(np.linalg.eigvalsh(covariance[:2, :2])[-1])),
                      radius_std=float(np.sqrt(covariance[2, 2])),

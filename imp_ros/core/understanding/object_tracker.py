@@ -1,0 +1,321 @@
+"""Object tracking: the object domain 𝒪(t) of paper III-A from the stream of proximity surface points.
+
+Paper → code: each object O_i (eq. 1's union 𝒪 = ∪ O_i) is a ``Track``: a disc (centre c_i [m],
+radius r_i [m]) in the table plane with a stable integer ``id`` and a ``status``: 'unknown' (O_k,
+not yet touched), 'operable' (O_m) or 'inoperable' (O_f), set by the caller from the contact
+models (``set_status``).
+
+One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k, 2)
+(``proximity_points.surface_points``):
+
+1. association: a point belongs to the track whose circle it is nearest to, if
+   |‖p − c_i‖ − r_i| < ``gate``; a point deeper inside a disc than the gate is dropped (an object's
+   top, noise; objects do not overlap), counted in ``inside``; the rest are unexplained.
+2. refit: a track that got points appends them to its memory (the newest ``memory_points``) and,
+   once ``refit_points`` new ones have come, refits its circle (``circle_fit.fit_circle``) with weights w = exp(−(t_new − t_j)/τ),
+   τ = ``memory_decay`` [s]; an object no longer seen keeps its last circle. Motion: when the new
+   points' median residual differs by more than ``motion_threshold`` from that of the older points
+   at the same bearings (``moved``: the same face seen again, elsewhere), the object was pushed and
+   only the points of the last ``motion_window`` [s] are kept; new points at bearings not seen before
+   only extend the outline. New points that are not inliers of the refit go to the unexplained
+   points (a point of a neighbour that fell within the gate).
+3. discovery: unexplained points are kept ``pending_time`` [s]; those of the same single-linkage
+   cluster (gap ``cluster_gap`` [m]) that received points are fitted, and a circle whose inliers
+   number ≥ ``min_points`` from ≥ ``min_readings`` readings becomes a new track (a flickering taxel
+   or a lone reading never does). Its inliers leave the pending points, the rest stay: two objects
+   close together that fell into one cluster come out one after the other, as two circles.
+4. merge: two tracks one of whose circles contains the other's centre are one object seen twice
+   (objects do not overlap); the older id stays.
+
+Objects do not vanish: a track stays, with its ``last_seen`` [s], until ``forget`` is asked.
+Bad input: points not of shape (k, 2) raise TrackerError; non-finite points are counted in
+``invalid_points`` and dropped; a reading older than the previous one is counted in
+``out_of_order`` and ignored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from imp_ros.core.understanding.circle_fit import CircleFit, FitParams, fit_circle
+
+STATUSES = ("unknown", "operable", "inoperable")
+
+
+class TrackerError(ValueError):
+    """Points or settings the tracker cannot use; the message says which."""
+
+
+class UnknownTrackError(KeyError):
+    """No track has this id."""
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Settings of the ObjectTracker (SI units)."""
+
+    gate: float = 0.008  # m, a point this close to a track's circle belongs to it
+    cluster_gap: float = 0.02  # m, single-linkage gap between unexplained points of one object
+    min_points: int = 12  # inliers a new track needs
+    min_readings: int = 3  # distinct readings among them
+    pending_time: float = 1.0  # s, unexplained points are kept this long
+    pending_points: int = 1000  # and at most this many (the newest)
+    memory_points: int = 400  # points kept per track (the newest)
+    memory_decay: float = 2.0  # s, τ of the point weights
+    refit_points: int = 20  # a track is refitted once it has this many new points
+    motion_threshold: float = 0.0015  # m, shift of the outline that means the object moved
+    motion_window: float = 0.2  # s, points kept when it moved
+    fit: FitParams = FitParams()
+
+    def __post_init__(self) -> None:
+        for name in ("gate", "cluster_gap", "pending_time", "memory_decay", "motion_threshold", "motion_window"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
+                raise TrackerError(f"{name}: expected a finite value > 0, got {getattr(self, name)!r}")
+        for name in ("min_points", "min_readings", "pending_points", "memory_points", "refit_points"):
+            if getattr(self, name) < 1:
+                raise TrackerError(f"{name}: expected an integer >= 1, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class Track:
+    """One object of 𝒪(t), a snapshot: disc and uncertainty [m], bookkeeping."""
+
+    id: int
+    centre: np.ndarray  # (2,) m, world frame
+    radius: float  # m
+    centre_std: float  # m
+    radius_std: float  # m
+    arc_span: float  # rad of the outline seen in the last fit
+    status: str  # one of STATUSES
+    first_seen: float  # s
+    last_seen: float  # s, stamp of the newest reading that gave it points
+    readings: int  # readings that gave it points
+    points: int  # points in its memory
+
+
+@dataclass
+class TrackerCounters:
+    """What the tracker received and did with it, since it was made."""
+
+    readings: int = 0
+    points: int = 0
+    invalid_points: int = 0
+    out_of_order: int = 0
+    inside: int = 0
+    created: int = 0
+    merged: int = 0
+    moves: int = 0  # refits that found the object moved
+
+
+@dataclass
+class _TrackState:
+    id: int
+    fit: CircleFit
+    points: np.ndarray  # (m, 2) m
+    stamps: np.ndarray  # (m,) s
+    first_seen: float
+    last_seen: float
+    readings: int = 1
+    status: str = "unknown"
+    unfitted: int = 0  # newest points not yet in a fit
+
+    def snapshot(self) -> Track:
+        fit = self.fit
+        return Track(self.id, fit.centre.copy(), fit.radius, fit.centre_std, fit.radius_std, fit.arc_span,
+                     self.status, self.first_seen, self.last_seen, self.readings, len(self.points))
+
+
+@dataclass
+class _Pending:
+    points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    stamps: np.ndarray = field(default_factory=lambda: np.empty(0))
+    readings: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))  # reading number
+
+    def keep(self, mask: np.ndarray) -> None:
+        self.points, self.stamps, self.readings = self.points[mask], self.stamps[mask], self.readings[mask]
+
+    def add(self, points: np.ndarray, stamp: float, reading: int) -> None:
+        self.points = np.vstack([self.points, points])
+        self.stamps = np.append(self.stamps, np.full(len(points), stamp))
+        self.readings = np.append(self.readings, np.full(len(points), reading))
+
+
+class ObjectTracker:
+    """The objects seen so far, from successive readings' surface points; ids are stable."""
+
+    def __init__(self, params: TrackerParams = TrackerParams()) -> None:
+        self.params = params
+        self.counters = TrackerCounters()
+        self._tracks: dict[int, _TrackState] = {}
+        self._pending = _Pending()
+        self._next_id = 1
+        self._stamp = -np.inf
+
+    # --- queries and caller's decisions --------------------------------------------------------
+    def tracks(self) -> list[Track]:
+        """Every track, by id."""
+        return [self._tracks[i].snapshot() for i in sorted(self._tracks)]
+
+    def set_status(self, track_id: int, status: str) -> None:
+        """Mark object ``track_id`` 'unknown', 'operable' or 'inoperable' (from its contact model)."""
+        if status not in STATUSES:
+            raise TrackerError(f"status: expected one of {list(STATUSES)}, got {status!r}")
+        self._state(track_id).status = status
+
+    def forget(self, before: float) -> list[int]:
+        """Drop the tracks last seen before ``before`` [s]; their ids (never reused)."""
+        gone = [i for i, t in self._tracks.items() if t.last_seen < before]
+        for i in gone:
+            del self._tracks[i]
+        return gone
+
+    def _state(self, track_id: int) -> _TrackState:
+        if track_id not in self._tracks:
+            raise UnknownTrackError(f"no track with id {track_id!r}; ids: {sorted(self._tracks)}")
+        return self._tracks[track_id]
+
+    # --- one reading ---------------------------------------------------------------------------
+    def update(self, stamp: float, points: np.ndarray) -> list[Track]:
+        """Take one reading's surface points (k, 2) [m] sensed at ``stamp`` [s]; every track, by id."""
+        points = np.asarray(points, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 2:
+            raise TrackerError(f"points: expected shape (k, 2), got {points.shape}")
+        if not (np.isfinite(stamp) and stamp >= self._stamp):
+            self.counters.out_of_order += 1
+            return self.tracks()
+        self._stamp = stamp
+        finite = np.isfinite(points).all(axis=1)
+        self.counters.invalid_points += int(len(points) - finite.sum())
+        points = points[finite]
+        self.counters.readings += 1
+        self.counters.points += len(points)
+        owner = self._associate(points)
+        unexplained = [points[owner == -1]]
+        for track_id in np.unique(owner[owner >= 0]):
+            unexplained.append(self._refit(self._tracks[int(track_id)], points[owner == track_id], stamp))
+        self._discover(np.vstack(unexplained), stamp)
+        self._merge()
+        return self.tracks()
+
+    def _associate(self, points: np.ndarray) -> np.ndarray:
+        """Track id (k,) of each point: the nearest circle within the gate; −1 unexplained, −2 inside a disc."""
+        owner = np.full(len(points), -1)
+        if not self._tracks or not len(points):
+            return owner
+        ids = np.array(list(self._tracks))
+        centres = np.array([t.fit.centre for t in self._tracks.values()])
+        radii = np.array([t.fit.radius for t in self._tracks.values()])
+        distance = np.linalg.norm(points[:, None, :] - centres[None, :, :], axis=2)
+        residual = np.abs(distance - radii)
+        nearest = np.argmin(residual, axis=1)
+        near = residual[np.arange(len(points)), nearest] < self.params.gate
+        owner[near] = ids[nearest[near]]
+        inside = ~near & (distance < radii - self.params.gate).any(axis=1)
+        owner[inside] = -2
+        self.counters.inside += int(inside.sum())
+        return owner
+
+    def _refit(self, track: _TrackState, points: np.ndarray, stamp: float) -> np.ndarray:
+        """Append the points to the track's memory and, once it has ``refit_points`` new ones, refit its
+        circle; the new points that are not inliers of the refit."""
+        keep = self.params.memory_points
+        track.points = np.vstack([track.points, points])[-keep:]
+        track.stamps = np.append(track.stamps, np.full(len(points), stamp))[-keep:]
+        track.last_seen = stamp
+        track.readings += 1
+        track.unfitted = min(track.unfitted + len(points), len(track.points))
+        if track.unfitted < self.params.refit_points:
+            return np.empty((0, 2))
+        fresh = np.arange(len(track.points)) >= len(track.points) - track.unfitted
+        if moved(track.points, fresh, track.fit.centre, track.fit.radius, self.params.motion_threshold):
+            recent = track.stamps >= stamp - self.params.motion_window
+            track.points, track.stamps, fresh = track.points[recent], track.stamps[recent], fresh[recent]
+            self.counters.moves += 1
+        fit = fit_circle(track.points, np.exp((track.stamps - stamp) / self.params.memory_decay), self.params.fit,
+                         start=(track.fit.centre, track.fit.radius))
+        if fit is None:
+            return np.empty((0, 2))
+        rejected = fresh & ~fit.inliers
+        evicted = track.points[rejected]
+        track.fit, track.unfitted = fit, 0
+        track.points, track.stamps = track.points[~rejected], track.stamps[~rejected]
+        return evicted
+
+    def _discover(self, points: np.ndarray, stamp: float) -> None:
+        """Add unexplained points to the pending ones; make tracks of the clusters that now fit a circle."""
+        params, pending = self.params, self._pending
+        pending.add(points, stamp, self.counters.readings)
+        pending.keep(pending.stamps >= stamp - params.pending_time)
+        pending.keep(np.arange(len(pending.stamps)) >= len(pending.stamps) - params.pending_points)
+        if len(points) == 0 or len(pending.points) < params.min_points:
+            return
+        labels = clusters(pending.points, params.cluster_gap)
+        claimed = np.zeros(len(labels), dtype=bool)
+        for label in np.unique(labels[pending.readings == self.counters.readings]):
+            members = np.flatnonzero(labels == label)
+            if len(members) < params.min_points or len(np.unique(pending.readings[members])) < params.min_readings:
+                continue
+            fit = fit_circle(pending.points[members], params=params.fit)
+            if fit is None:
+                continue
+            support = members[fit.inliers]
+            if len(support) < params.min_points or len(np.unique(pending.readings[support])) < params.min_readings:
+                continue
+            self._tracks[self._next_id] = _TrackState(self._next_id, fit, pending.points[support],
+                                                      pending.stamps[support], float(pending.stamps[support].min()),
+                                                      stamp, len(np.unique(pending.readings[support])))
+            self._next_id += 1
+            self.counters.created += 1
+            claimed[support] = True
+        pending.keep(~claimed)
+
+    def _merge(self) -> None:
+        """Fold every pair of tracks, one of whose circles contains the other's centre, into the older one."""
+        ids = sorted(self._tracks)
+        for a_index, a in enumerate(ids):
+            for b in ids[a_index + 1:]:
+                if a not in self._tracks or b not in self._tracks:
+                    continue
+                older, newer = self._tracks[a], self._tracks[b]
+                if np.linalg.norm(older.fit.centre - newer.fit.centre) >= max(older.fit.radius, newer.fit.radius):
+                    continue
+                order = np.argsort(np.append(older.stamps, newer.stamps), kind="stable")[-self.params.memory_points:]
+                points = np.vstack([older.points, newer.points])[order]
+                stamps = np.append(older.stamps, newer.stamps)[order]
+                fit = fit_circle(points, np.exp((stamps - stamps.max()) / self.params.memory_decay), self.params.fit)
+                older.fit = fit if fit is not None else older.fit
+                older.points, older.stamps = points, stamps
+                older.first_seen = min(older.first_seen, newer.first_seen)
+                older.last_seen = max(older.last_seen, newer.last_seen)
+                older.readings += newer.readings
+                older.status = newer.status if older.status == "unknown" else older.status
+                del self._tracks[b]
+                self.counters.merged += 1
+
+
+def moved(points: np.ndarray, fresh: np.ndarray, centre: np.ndarray, radius: float, threshold: float) -> bool:
+    """Whether the fresh points (mask) of an object's memory (k, 2) [m] show that it moved: the median of
+    their signed residuals ‖p − c‖ − r differs by more than ``threshold`` [m] from that of the older
+    points at the same bearings (≥ 3 of them). Fresh points at bearings not seen before only extend
+    the outline: no verdict."""
+    offset = points - centre
+    residual = np.linalg.norm(offset, axis=1) - radius
+    bearing = np.arctan2(offset[:, 1], offset[:, 0])
+    middle = np.angle(np.mean(np.exp(1j * bearing[fresh])))
+    relative = np.angle(np.exp(1j * (bearing - middle)))
+    overlap = ~fresh & (relative >= relative[fresh].min()) & (relative <= relative[fresh].max())
+    if overlap.sum() < 3:
+        return False
+    return abs(float(np.median(residual[fresh]) - np.median(residual[overlap]))) > threshold
+
+
+def clusters(points: np.ndarray, gap: float) -> np.ndarray:
+    """Single-linkage cluster label (k,) of each point (k, 2) [m]: chains of neighbours closer than ``gap`` [m]."""
+    pairs = cKDTree(points).query_pairs(gap, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points), len(points)))
+    return connected_components(graph, directed=False)[1]

@@ -1,0 +1,168 @@
+"""Object tracking from proximity surface points (imp_ros/core/understanding/object_tracker.py), synthetic readings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from imp_ros.core.understanding.object_tracker import (ObjectTracker, TrackerError, TrackerParams, UnknownTrackError,
+                                                       clusters)
+
+NOISE = 0.0005  # m
+PERIOD = 0.01  # s between readings
+
+
+def sighting(rng: np.random.Generator, centre: np.ndarray, radius: float, facing: float, half_arc: float = 1.0,
+             count: int = 6) -> np.ndarray:
+    """One reading's points on the side of a disc facing bearing ``facing`` [rad] (± half_arc rad)."""
+    bearings = facing + rng.uniform(-half_arc, half_arc, count)
+    return centre + radius * np.column_stack([np.cos(bearings), np.sin(bearings)]) + rng.normal(0, NOISE, (count, 2))
+
+
+def run(tracker: ObjectTracker, readings: list[np.ndarray], start: float = 0.0):
+    tracks = []
+    for i, points in enumerate(readings):
+        tracks = tracker.update(start + i * PERIOD, points)
+    return tracks
+
+
+def test_a_disc_seen_from_one_side_is_one_track_with_its_centre_and_radius():
+    rng = np.random.default_rng(0)
+    centre, radius = np.array([0.55, 0.1]), 0.05
+    tracker = ObjectTracker()
+    ids = set()
+    for i in range(200):
+        tracks = tracker.update(i * PERIOD, sighting(rng, centre, radius, np.pi, 0.6))
+        ids.update(t.id for t in tracks)
+    assert len(tracks) == 1 and ids == {tracks[0].id}
+    track = tracks[0]
+    assert np.linalg.norm(track.centre - centre) < 0.01 and abs(track.radius - radius) < 0.01
+    assert track.status == "unknown" and track.last_seen == pytest.approx(199 * PERIOD)
+    assert track.readings == 200 and track.points <= TrackerParams().memory_points
+
+
+@pytest.mark.parametrize("gap", [0.01, 0.02, 0.03])
+def test_two_objects_close_together_stay_two_circles(gap):
+    rng = np.random.default_rng(int(gap * 1000))
+    a, ra = np.array([0.50, 0.0]), 0.04
+    b, rb = a + np.array([ra + gap + 0.05, 0.0]), 0.05
+    readings = [np.vstack([sighting(rng, a, ra, -np.pi / 2, 1.2), sighting(rng, b, rb, -np.pi / 2, 1.2)])
+                for _ in range(300)]  # both seen from the same side, their facing arcs a gap apart
+    tracks = run(ObjectTracker(), readings)
+    assert len(tracks) == 2
+    first, second = sorted(tracks, key=lambda t: t.centre[0])
+    for track, centre, radius in ((first, a, ra), (second, b, rb)):
+        assert np.linalg.norm(track.centre - centre) < 0.01, (track, centre)
+        assert abs(track.radius - radius) < 0.01, (track, radius)
+
+
+def test_a_flickering_taxel_and_scattered_noise_never_make_an_object():
+    rng = np.random.default_rng(1)
+    tracker = ObjectTracker()
+    taxel, ray = np.array([0.4, 0.0]), np.array([1.0, 0.0])
+    for i in range(500):
+        points = [rng.uniform([0.3, -0.3], [0.8, 0.3], (2, 2))]  # stray points all over the table
+        if rng.random() < 0.3:  # a taxel flickering along its ray at random distances
+            points.append(taxel + rng.uniform(0.0, 0.1) * ray)
+        if i % 150 == 0:  # a burst of one reading, not again within the pending time
+            points.append(sighting(rng, np.array([0.6, 0.2]), 0.05, np.pi, count=20))
+        assert tracker.update(i * PERIOD, np.vstack(points)) == []
+    assert tracker.counters.created == 0
+
+
+def test_ids_are_stable_and_an_object_out_of_sight_keeps_its_circle():
+    rng = np.random.default_rng(2)
+    a, b = np.array([0.5, 0.2]), np.array([0.5, -0.2])
+    tracker = ObjectTracker()
+    run(tracker, [sighting(rng, a, 0.05, np.pi) for _ in range(100)])
+    (first,) = tracker.tracks()
+    run(tracker, [sighting(rng, b, 0.06, np.pi) for _ in range(100)], start=1.0)
+    by_id = {t.id: t for t in tracker.tracks()}
+    assert len(by_id) == 2 and first.id in by_id
+    kept = by_id[first.id]
+    np.testing.assert_allclose(kept.centre, first.centre)
+    assert kept.last_seen == first.last_seen < 1.0
+    (other,) = (t for t in by_id.values() if t.id != first.id)
+    assert np.linalg.norm(other.centre - b) < 0.01 and other.last_seen > 1.9
+
+
+def test_seeing_the_far_side_later_refines_the_same_track():
+    rng = np.random.default_rng(3)
+    centre, radius = np.array([0.6, 0.0]), 0.07
+    tracker = ObjectTracker()
+    run(tracker, [sighting(rng, centre, radius, np.pi, 0.3) for _ in range(100)])
+    first = tracker.tracks()
+    run(tracker, [sighting(rng, centre, radius, 0.0, 0.6) for _ in range(150)], start=1.0)
+    tracks = tracker.tracks()
+    assert len(first) == 1 and len(tracks) == 1 and tracks[0].id == first[0].id
+    assert np.linalg.norm(tracks[0].centre - centre) < 0.005 and abs(tracks[0].radius - radius) < 0.005
+
+
+def test_a_pushed_object_is_followed_under_the_same_id():
+    rng = np.random.default_rng(4)
+    start, radius, speed = np.array([0.5, 0.0]), 0.05, np.array([0.02, 0.0])  # m, m/s: pushed along x
+    tracker = ObjectTracker()
+    readings = [sighting(rng, start + speed * max(0.0, i * PERIOD - 1.0), radius, np.pi, 0.8) for i in range(400)]
+    tracks = run(tracker, readings)
+    assert len(tracks) == 1
+    now = start + speed * (399 * PERIOD - 1.0)
+    assert np.linalg.norm(tracks[0].centre - now) < 0.01 and abs(tracks[0].radius - radius) < 0.01
+
+
+def test_points_inside_a_known_disc_are_dropped_not_made_objects():
+    rng = np.random.default_rng(5)
+    centre = np.array([0.5, 0.1])
+    tracker = ObjectTracker()
+    run(tracker, [sighting(rng, centre, 0.06, np.pi) for _ in range(100)])
+    inside = centre + rng.uniform(-0.03, 0.03, (200, 2))  # e.g. hits on the object's top
+    for i in range(10):
+        tracker.update(1.0 + i * PERIOD, inside[20 * i:20 * (i + 1)])
+    assert len(tracker.tracks()) == 1 and tracker.counters.inside == 200
+
+
+def test_status_is_the_callers_and_checked():
+    rng = np.random.default_rng(6)
+    tracker = ObjectTracker()
+    (track,) = run(tracker, [sighting(rng, np.array([0.5, 0.0]), 0.05, np.pi) for _ in range(60)])
+    tracker.set_status(track.id, "inoperable")
+    assert tracker.tracks()[0].status == "inoperable"
+    with pytest.raises(TrackerError, match="status"):
+        tracker.set_status(track.id, "squishy")
+    with pytest.raises(UnknownTrackError):
+        tracker.set_status(track.id + 1, "operable")
+
+
+def test_forget_drops_only_tracks_unseen_since_and_never_reuses_their_ids():
+    rng = np.random.default_rng(7)
+    tracker = ObjectTracker()
+    run(tracker, [sighting(rng, np.array([0.5, 0.2]), 0.05, np.pi) for _ in range(60)])
+    run(tracker, [sighting(rng, np.array([0.5, -0.2]), 0.05, np.pi) for _ in range(60)], start=5.0)
+    old, recent = tracker.tracks()
+    assert tracker.forget(before=3.0) == [old.id]
+    run(tracker, [sighting(rng, np.array([0.5, 0.2]), 0.05, np.pi) for _ in range(60)], start=10.0)
+    ids = [t.id for t in tracker.tracks()]
+    assert recent.id in ids and old.id not in ids and len(ids) == 2
+
+
+def test_bad_points_are_counted_or_refused():
+    rng = np.random.default_rng(8)
+    tracker = ObjectTracker()
+    good = [sighting(rng, np.array([0.5, 0.0]), 0.05, np.pi) for _ in range(60)]
+    for i, points in enumerate(good):
+        points = np.vstack([points, [[np.nan, 0.1], [0.2, np.inf]]])
+        tracker.update(i * PERIOD, points)
+    assert tracker.counters.invalid_points == 120 and len(tracker.tracks()) == 1
+    before = tracker.tracks()[0]
+    tracker.update(0.0, good[0] + 0.03)  # older than the last reading
+    tracker.update(np.nan, good[0] + 0.03)
+    assert tracker.counters.out_of_order == 2 and tracker.tracks()[0].readings == before.readings
+    with pytest.raises(TrackerError, match="shape"):
+        tracker.update(10.0, np.zeros((4, 3)))
+    with pytest.raises(TrackerError, match="gate"):
+        TrackerParams(gate=-1.0)
+
+
+def test_single_linkage_clusters_chain_neighbours_within_the_gap():
+    points = np.array([[0.0, 0.0], [0.015, 0.0], [0.03, 0.0], [0.1, 0.0], [0.1, 0.019]])
+    labels = clusters(points, 0.02)
+    assert labels[0] == labels[1] == labels[2] != labels[3] == labels[4]
