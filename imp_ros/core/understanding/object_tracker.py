@@ -19,8 +19,8 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
    only the points of the last ``motion_window`` [s] are kept; new points at bearings not seen before
    only extend the outline. New points that are not inliers of the refit go to the unexplained
    points (a point of a neighbour that fell within the gate).
-3. discovery: unexplained points are kept ``pending_time`` [s]; those of the same single-linkage
-   cluster (gap ``cluster_gap`` [m]) that received points are fitted, and a circle whose inliers
+3. discovery: unexplained points are kept ``pending_time`` [s]; once ``min_points`` new ones have
+   come, the single-linkage clusters (gap ``cluster_gap`` [m]) that received any are fitted, and a circle whose inliers
    number ≥ ``min_points`` from ≥ ``min_readings`` readings becomes a new track (a flickering taxel
    or a lone reading never does). Its inliers leave the pending points, the rest stay: two objects
    close together that fell into one cluster come out one after the other, as two circles.
@@ -155,6 +155,8 @@ class ObjectTracker:
         self._pending = _Pending()
         self._next_id = 1
         self._stamp = -np.inf
+        self._unexamined = 0  # unexplained points added since the clusters were last examined
+        self._examined = 0  # the reading number they were last examined at
 
     # --- queries and caller's decisions --------------------------------------------------------
     def tracks(self) -> list[Track]:
@@ -252,11 +254,13 @@ class ObjectTracker:
         pending.add(points, stamp, self.counters.readings)
         pending.keep(pending.stamps >= stamp - params.pending_time)
         pending.keep(np.arange(len(pending.stamps)) >= len(pending.stamps) - params.pending_points)
-        if len(points) == 0 or len(pending.points) < params.min_points:
+        self._unexamined += len(points)
+        if self._unexamined < params.min_points:
             return
+        self._unexamined = 0
         labels = clusters(pending.points, params.cluster_gap)
         claimed = np.zeros(len(labels), dtype=bool)
-        for label in np.unique(labels[pending.readings == self.counters.readings]):
+        for label in np.unique(labels[pending.readings > self._examined]):
             members = np.flatnonzero(labels == label)
             if len(members) < params.min_points or len(np.unique(pending.readings[members])) < params.min_readings:
                 continue
@@ -273,29 +277,34 @@ class ObjectTracker:
             self.counters.created += 1
             claimed[support] = True
         pending.keep(~claimed)
+        self._examined = self.counters.readings
 
     def _merge(self) -> None:
         """Fold every pair of tracks, one of whose circles contains the other's centre, into the older one."""
-        ids = sorted(self._tracks)
-        for a_index, a in enumerate(ids):
-            for b in ids[a_index + 1:]:
-                if a not in self._tracks or b not in self._tracks:
-                    continue
-                older, newer = self._tracks[a], self._tracks[b]
-                if np.linalg.norm(older.fit.centre - newer.fit.centre) >= max(older.fit.radius, newer.fit.radius):
-                    continue
-                order = np.argsort(np.append(older.stamps, newer.stamps), kind="stable")[-self.params.memory_points:]
-                points = np.vstack([older.points, newer.points])[order]
-                stamps = np.append(older.stamps, newer.stamps)[order]
-                fit = fit_circle(points, np.exp((stamps - stamps.max()) / self.params.memory_decay), self.params.fit)
-                older.fit = fit if fit is not None else older.fit
-                older.points, older.stamps = points, stamps
-                older.first_seen = min(older.first_seen, newer.first_seen)
-                older.last_seen = max(older.last_seen, newer.last_seen)
-                older.readings += newer.readings
-                older.status = newer.status if older.status == "unknown" else older.status
-                del self._tracks[b]
-                self.counters.merged += 1
+        while len(self._tracks) > 1:
+            ids = np.array(sorted(self._tracks))
+            centres = np.array([self._tracks[i].fit.centre for i in ids])
+            radii = np.array([self._tracks[i].fit.radius for i in ids])
+            distance = np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)
+            overlapping = np.triu(distance < np.maximum(radii[:, None], radii[None, :]), k=1)
+            if not overlapping.any():
+                return
+            older, newer = np.argwhere(overlapping)[0]
+            self._fold(self._tracks[int(ids[older])], self._tracks.pop(int(ids[newer])))
+            self.counters.merged += 1
+
+    def _fold(self, older: _TrackState, newer: _TrackState) -> None:
+        """Give the newer track's points and history to the older one and refit it."""
+        order = np.argsort(np.append(older.stamps, newer.stamps), kind="stable")[-self.params.memory_points:]
+        older.points = np.vstack([older.points, newer.points])[order]
+        older.stamps = np.append(older.stamps, newer.stamps)[order]
+        fit = fit_circle(older.points, np.exp((older.stamps - older.stamps.max()) / self.params.memory_decay),
+                         self.params.fit)
+        older.fit, older.unfitted = (fit if fit is not None else older.fit), 0
+        older.first_seen = min(older.first_seen, newer.first_seen)
+        older.last_seen = max(older.last_seen, newer.last_seen)
+        older.readings += newer.readings
+        older.status = newer.status if older.status == "unknown" else older.status
 
 
 def moved(points: np.ndarray, fresh: np.ndarray, centre: np.ndarray, radius: float, threshold: float) -> bool:
