@@ -104,9 +104,13 @@ def test_bad_input_raises_a_named_error(points, weights):
         fit_circle(points, weights)
 
 
-def test_bad_prior_raises_a_named_error():
+def test_bad_settings_raise_a_named_error():
     with pytest.raises(CircleFitError, match="radius prior"):
         RadiusPrior(minimum=0.1, maximum=0.05)
+    with pytest.raises(CircleFitError, match="min_points"):
+        FitParams(min_points=2)
+    with pytest.raises(CircleFitError, match="noise_floor"):
+        FitParams(noise_floor=np.nan)
 
 
 def test_circumcircles_of_triangles_and_collinear_triples():

@@ -1,34 +1,38 @@
 """Robust circle fit of an object's outline (paper III-A: objects "defined by plane geometry").
 
 Paper → code: an object O_i of the object domain 𝒪 is a disc in the table plane, centre c [m] (2,)
-and radius r [m]; its side points p_j [m] have the geometric residual e_j = ‖p_j − c‖ − r [m].
+(``centre``) and radius r [m] (``radius``); its side points p_j [m] have the geometric residual
+e_j = ‖p_j − c‖ − r [m]. The fit is ours; the paper does not say how outlines are obtained.
 
 Steps of ``fit_circle``:
 
-1. consensus (MSAC): circles through random point triples; the one with the most support
-   Σ_j w_j max(0, 1 − e_j²/τ²) (τ = ``inlier_threshold``, w_j the point weights: a count that favours
-   tight fits) picks the inlier set |e_j| < τ. This drops
-   stray points (a flickering taxel, a point of a neighbouring object).
-2. algebraic start (Kåsa): the least-squares solution of 2 c·p + (r² − ‖c‖²) = ‖p‖² on the inliers.
-3. geometric refinement: Gauss–Newton on
-       Σ_j w_j ρ(e_j / σ) + ((r − r₀) / σ_r)²,  r ∈ [r_min, r_max]
-   with ρ Tukey's biweight, σ̂ = 1.4826 × the median |e_j| (a robust σ, re-estimated each iteration)
-   and r₀ ± σ_r a prior on the radius. A redescending loss, because on a short arc a stray point off
-   the arc's ends has the leverage to bend the circle (Huber's loss still follows it). The inliers of
-   the refined circle (|e_j| < 3.5 σ̂ and < τ) are refitted, from it, while more than 2 % of them
-   change or a point of high leverage (below) is among them (up to 4 fits).
-   A point whose leverage h_j = w_j ψ_j J_j Σ J_jᵀ / σ̂² on (c, r) exceeds max(0.3, 9/k) is dropped
-   too (Σ the covariance, ψ_j the biweight): a lone point far along the circle, a stray that happens
-   to lie within τ of it, would otherwise decide the radius of a short arc alone. The skin sees the
-   side of an object that faces the arm, often an arc of less than 90°: the radius of a short arc
-   is ill-conditioned (the data fix the arc's sagitta, r φ²/2 for a half-angle φ), and the prior then
-   carries it; with a wide arc the data outweigh it.
-4. curvature check: the fit must explain the inliers better than a straight line by more than
-   ``min_curvature_evidence`` (in units of the residual variance, a χ² with 1 dof): otherwise the
+1. consensus (MSAC): circles through 64 random point triples; the one with the most support
+   Σ_j w_j max(0, 1 − e_j²/τ²) (τ = ``inlier_threshold``, w_j the point weights; a count that favours
+   tight fits) gives the first inliers |e_j| < τ. This drops stray points (a flickering taxel, a
+   point of a neighbouring object). With a ``start`` circle (a tracked object's last fit) the points
+   within ``start_window`` of it are the first inliers instead.
+2. algebraic start (Kåsa): the least-squares solution of 2 c·p + (r² − ‖c‖²) = ‖p‖², r clipped to
+   the prior's bounds (or the start circle).
+3. geometric refinement, iteratively reweighted Gauss–Newton on
+       Σ_j w_j ρ(e_j / σ̂) + ((r − r₀) / σ_r)²,  r ∈ [r_min, r_max]
+   ρ Tukey's biweight, σ̂ = 1.4826 × median |e_j| (re-estimated each iteration, ≥ ``noise_floor``),
+   r₀ ± σ_r the radius prior. Why a prior: the skin sees the side of an object that faces the arm,
+   often an arc under 90°, whose radius is ill-conditioned (the data fix the sagitta r φ²/2 of a
+   half-angle φ): the prior carries a short arc, the data outweigh it on a wide one. Why a
+   redescending loss: on a short arc a stray point off the arc's ends has the leverage to bend the
+   circle, and Huber's loss still follows it.
+4. inliers again: |e_j| < min(τ, 3.5 σ̂), and not a point whose own leverage
+   h_j = w_j ψ_j J_j Σ J_jᵀ / σ̂² exceeds max(0.3, 9/k) (ψ_j its biweight, Σ the covariance): a lone
+   stray far along the circle would otherwise decide a short arc's radius alone. Steps 3–4 repeat
+   from the refined circle while more than 2 % of the inliers change or such a point is among them
+   (at most 4 fits).
+5. curvature check: the circle must explain the inliers better than a straight line by more than
+   ``min_curvature_evidence`` (RSS_line − RSS_circle in units of σ̂², a χ² with 1 dof): otherwise the
    side of the line the object lies on is unknown and there is no fit.
 
-Uncertainty: the covariance (JᵀWJ/σ̂² + prior)⁻¹ of (c, r), with σ̂² the inliers' residual variance
-(at least ``noise_floor``²). ``arc_span`` [rad] is 2π minus the largest angular gap between inliers.
+Uncertainty: the covariance Σ = (Σ_j w_j ψ_j J_jᵀJ_j / σ̂² + prior)⁻¹ of (c, r), σ̂² the inliers'
+residual variance (≥ ``noise_floor``²); it does not include the prior's pull (a bias on short arcs).
+``arc_span`` [rad] is 2π minus the largest angular gap between the inliers' bearings.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ STEP_TOLERANCE = 1e-6  # m
 MAX_CONDITION = 1e12  # an information matrix worse conditioned than this is singular
 SETTLED = 0.02  # the inlier set is settled when at most this fraction of it changes in a refit
 MAX_REFITS = 4
-MAX_LEVERAGE = 0.3  # a point whose own leverage on (c, r) exceeds max(this, 3·3/k) is dropped
+MAX_LEVERAGE = 0.3  # a point whose own leverage on (c, r) exceeds max(this, 3·3/k) is dropped (3 parameters)
 INLIER_SCALES = 3.5  # an inlier of the refined circle is within this many σ̂
 TUKEY_C = 4.685  # Tukey's biweight constant, in units of σ̂ (95 % efficiency on clean data)
 
@@ -78,6 +82,13 @@ class FitParams:
     min_points: int = 5  # fewer inliers: no fit
     min_curvature_evidence: float = 25.0  # (RSS_line − RSS_circle) / σ̂², 5 σ
     prior: RadiusPrior = RadiusPrior()
+
+    def __post_init__(self) -> None:
+        for name in ("noise_floor", "inlier_threshold", "start_window", "min_curvature_evidence"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
+                raise CircleFitError(f"{name}: expected a finite value > 0, got {getattr(self, name)!r}")
+        if self.min_points < 3:
+            raise CircleFitError(f"min_points: expected an integer >= 3, got {self.min_points!r}")
 
 
 @dataclass(frozen=True)
@@ -154,7 +165,7 @@ def starting_circle(points: np.ndarray, weights: np.ndarray, prior: RadiusPrior)
             return centre, radius
         direction = centre - mean
     else:
-        direction = np.linalg.svd(points - mean)[2][-1]
+        direction = np.linalg.svd(points - mean, full_matrices=False)[2][-1]
     radius = float(np.clip(prior.nominal if algebraic is None else algebraic[1], prior.minimum, prior.maximum))
     return mean + direction / max(np.linalg.norm(direction), 1e-12) * radius, radius
 
@@ -228,7 +239,7 @@ def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: Fi
     (no consensus, no algebraic start). Raises CircleFitError on points or weights that are not
     finite or of the wrong shape."""
     points, weights = _checked(points, weights)
-    if np.count_nonzero(weights) < max(3, params.min_points):
+    if np.count_nonzero(weights) < params.min_points:
         return None
     if start is None:
         inliers = consensus(points, weights, params) & (weights > 0.0)
@@ -236,7 +247,7 @@ def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: Fi
         inliers = (np.abs(np.linalg.norm(points - start[0], axis=1) - start[1]) < params.start_window) & (weights > 0.0)
     for refit in range(MAX_REFITS):  # refit on the inliers of the refined circle while they change
         used = inliers
-        if used.sum() < max(3, params.min_points):
+        if used.sum() < params.min_points:
             return None
         if refit > 0:
             centre, radius = x[:2], float(x[2])
