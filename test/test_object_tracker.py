@@ -162,7 +162,15 @@ def test_bad_points_are_counted_or_refused():
         TrackerParams(gate=-1.0)
 
 
-def test_single_linkage_clusters_chain_neighbours_within_the_gap():
-    points = np.array([[0.0, 0.0], [0.015, 0.0], [0.03, 0.0], [0.1, 0.0], [0.1, 0.019]])
-    labels = clusters(points, 0.02)
-    assert labels[0] == labels[1] == labels[2] != labels[3] == labels[4]
+def test_clusters_join_points_closer_than_the_gap_and_keep_far_groups_apart():
+    rng = np.random.default_rng(9)
+    gap = 0.02
+    chain = np.column_stack([np.arange(0.0, 0.2, 0.019), np.zeros(11)]) + [0.3, 0.1]  # links < gap apart
+    far = rng.uniform(0.0, 0.03, (30, 2)) + [0.3, 0.2]  # 8 cm from the chain
+    labels = clusters(np.vstack([chain, far]), gap)
+    assert len(set(labels[:11])) == 1 and len(set(labels[11:])) == 1 and labels[0] != labels[11]
+    for _ in range(50):  # any two points closer than the gap share a cluster
+        points = rng.uniform(0.0, 0.3, (60, 2))
+        labels = clusters(points, gap)
+        close = np.linalg.norm(points[:, None] - points[None], axis=2) < gap
+        assert np.all(labels[:, None] == labels[None, :], where=close)

@@ -12,18 +12,21 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
    |‖p − c_i‖ − r_i| < ``gate``; a point deeper inside a disc than the gate is dropped (an object's
    top, noise; objects do not overlap), counted in ``inside``; the rest are unexplained.
 2. refit: a track that got points appends them to its memory (the newest ``memory_points``) and,
-   once ``refit_points`` new ones have come, refits its circle (``circle_fit.fit_circle``) with weights w = exp(−(t_new − t_j)/τ),
-   τ = ``memory_decay`` [s]; an object no longer seen keeps its last circle. Motion: when the new
-   points' median residual differs by more than ``motion_threshold`` from that of the older points
-   at the same bearings (``moved``: the same face seen again, elsewhere), the object was pushed and
-   only the points of the last ``motion_window`` [s] are kept; new points at bearings not seen before
-   only extend the outline. New points that are not inliers of the refit go to the unexplained
-   points (a point of a neighbour that fell within the gate).
+   once ``refit_points`` new ones have come, refits its circle (``circle_fit.fit_circle``, from its
+   last circle) with weights w_j = exp(−(t − t_j)/τ), τ = ``memory_decay`` [s]; an object no longer
+   seen keeps its last circle. Motion (``moved``): when the new points' median residual differs by
+   more than ``motion_threshold`` [m] from that of the older points at the same bearings (the same
+   face seen again, elsewhere), the object was pushed and only the points of the last
+   ``motion_window`` [s] are kept; new points at bearings not seen before only extend the outline.
+   New points that are not inliers of the refit go to the unexplained points (a point of a
+   neighbour that fell within the gate).
 3. discovery: unexplained points are kept ``pending_time`` [s]; once ``min_points`` new ones have
-   come, the single-linkage clusters (gap ``cluster_gap`` [m]) that received any are fitted, and a circle whose inliers
-   number ≥ ``min_points`` from ≥ ``min_readings`` readings becomes a new track (a flickering taxel
-   or a lone reading never does). Its inliers leave the pending points, the rest stay: two objects
-   close together that fell into one cluster come out one after the other, as two circles.
+   come, the clusters (``clusters``: gap ``cluster_gap`` [m]) that received any are fitted, and a
+   circle whose inliers number ≥ ``min_points``, two or more from each of ≥ ``min_readings``
+   readings, becomes a new track (a flickering taxel, stray points, a lone reading never do; the
+   probe's four side rings see an object's face with several taxels at once). Its inliers leave the pending points,
+   the rest stay: two objects close together that fell into one cluster come out one after the
+   other, as two circles.
 4. merge: two tracks one of whose circles contains the other's centre are one object seen twice
    (objects do not overlap); the older id stays.
 
@@ -40,7 +43,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from imp_ros.core.understanding.circle_fit import CircleFit, FitParams, fit_circle
 
@@ -60,9 +62,9 @@ class TrackerParams:
     """Settings of the ObjectTracker (SI units)."""
 
     gate: float = 0.008  # m, a point this close to a track's circle belongs to it
-    cluster_gap: float = 0.02  # m, single-linkage gap between unexplained points of one object
+    cluster_gap: float = 0.02  # m, unexplained points closer than this are in one cluster
     min_points: int = 12  # inliers a new track needs
-    min_readings: int = 3  # distinct readings among them
+    min_readings: int = 3  # readings that gave two or more of them
     pending_time: float = 1.0  # s, unexplained points are kept this long
     pending_points: int = 1000  # and at most this many (the newest)
     memory_points: int = 400  # points kept per track (the newest)
@@ -262,14 +264,12 @@ class ObjectTracker:
         claimed = np.zeros(len(labels), dtype=bool)
         for label in np.unique(labels[pending.readings > self._examined]):
             members = np.flatnonzero(labels == label)
-            if len(members) < params.min_points or len(np.unique(pending.readings[members])) < params.min_readings:
+            if not self._supported(pending.readings[members]):
                 continue
             fit = fit_circle(pending.points[members], params=params.fit)
-            if fit is None:
+            if fit is None or not self._supported(pending.readings[members[fit.inliers]]):
                 continue
             support = members[fit.inliers]
-            if len(support) < params.min_points or len(np.unique(pending.readings[support])) < params.min_readings:
-                continue
             self._tracks[self._next_id] = _TrackState(self._next_id, fit, pending.points[support],
                                                       pending.stamps[support], float(pending.stamps[support].min()),
                                                       stamp, len(np.unique(pending.readings[support])))
@@ -278,6 +278,12 @@ class ObjectTracker:
             claimed[support] = True
         pending.keep(~claimed)
         self._examined = self.counters.readings
+
+    def _supported(self, readings: np.ndarray) -> bool:
+        """Whether points with these reading numbers can make a track: ≥ ``min_points`` of them, and
+        ≥ ``min_readings`` readings that gave two or more (a lone point per reading is a flicker)."""
+        _, counts = np.unique(readings, return_counts=True)
+        return len(readings) >= self.params.min_points and int((counts >= 2).sum()) >= self.params.min_readings
 
     def _merge(self) -> None:
         """Fold every pair of tracks, one of whose circles contains the other's centre, into the older one."""
@@ -324,7 +330,21 @@ def moved(points: np.ndarray, fresh: np.ndarray, centre: np.ndarray, radius: flo
 
 
 def clusters(points: np.ndarray, gap: float) -> np.ndarray:
-    """Single-linkage cluster label (k,) of each point (k, 2) [m]: chains of neighbours closer than ``gap`` [m]."""
-    pairs = cKDTree(points).query_pairs(gap, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points), len(points)))
-    return connected_components(graph, directed=False)[1]
+    """Cluster label (k,) of each point (k, 2) [m]: the 8-connected groups of occupied square cells of
+    side ``gap`` [m]. Two points closer than the gap are always in one cluster (in the same or
+    adjacent cells); points up to 2√2 gaps apart may be. Linear in k, unlike pairwise linkage, whose
+    cost grows with the square of a dense cluster's size."""
+    cells = np.floor(points / gap).astype(np.int64)
+    cells -= cells.min(axis=0) - 1
+    width = int(cells[:, 1].max()) + 2
+    keys = cells[:, 0] * width + cells[:, 1]
+    occupied, member = np.unique(keys, return_inverse=True)
+    edges = []
+    for dx, dy in ((1, -1), (1, 0), (1, 1), (0, 1)):
+        neighbour = occupied + dx * width + dy
+        where = np.minimum(np.searchsorted(occupied, neighbour), len(occupied) - 1)
+        found = occupied[where] == neighbour
+        edges.append(np.column_stack([np.flatnonzero(found), where[found]]))
+    pairs = np.vstack(edges)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(occupied), len(occupied)))
+    return connected_components(graph, directed=False)[1][member.ravel()]
