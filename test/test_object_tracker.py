@@ -70,6 +70,14 @@ def test_a_flickering_taxel_and_scattered_noise_never_make_an_object():
     assert tracker.counters.created == 0
 
 
+def test_a_straight_surface_is_never_a_circle():
+    rng = np.random.default_rng(10)
+    tracker = ObjectTracker()
+    for i in range(300):  # a wall along x at y = 0.2, seen by 20 taxels a reading
+        points = np.column_stack([rng.uniform(0.3, 0.5, 20), 0.2 + rng.normal(0, NOISE, 20)])
+        assert tracker.update(i * PERIOD, points) == []
+
+
 def test_ids_are_stable_and_an_object_out_of_sight_keeps_its_circle():
     rng = np.random.default_rng(2)
     a, b = np.array([0.5, 0.2]), np.array([0.5, -0.2])

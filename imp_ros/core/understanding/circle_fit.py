@@ -26,9 +26,9 @@ Steps of ``fit_circle``:
    stray far along the circle would otherwise decide a short arc's radius alone. Steps 3–4 repeat
    from the refined circle while more than 2 % of the inliers change or such a point is among them
    (at most 4 fits).
-5. curvature check: the circle must explain the inliers better than a straight line by more than
-   ``min_curvature_evidence`` (RSS_line − RSS_circle in units of σ̂², a χ² with 1 dof): otherwise the
-   side of the line the object lies on is unknown and there is no fit.
+5. curvature check, after every refinement: the circle must explain the inliers better than a
+   straight line by more than ``min_curvature_evidence`` (RSS_line − RSS_circle in units of σ̂², a
+   χ² with 1 dof): otherwise the side of the line the object lies on is unknown and there is no fit.
 
 Uncertainty: the covariance Σ = (Σ_j w_j ψ_j J_jᵀJ_j / σ̂² + prior)⁻¹ of (c, r), σ̂² the inliers'
 residual variance (≥ ``noise_floor``²); it does not include the prior's pull (a bias on short arcs).
@@ -122,7 +122,8 @@ def circles_through(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.nda
     det = 2.0 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
     sq_ab, sq_ac = np.sum(ab * ab, axis=1), np.sum(ac * ac, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        offset = np.stack([ac[:, 1] * sq_ab - ab[:, 1] * sq_ac, ab[:, 0] * sq_ac - ac[:, 0] * sq_ab], axis=1) / det[:, None]
+        offset = np.stack([ac[:, 1] * sq_ab - ab[:, 1] * sq_ac, ab[:, 0] * sq_ac - ac[:, 0] * sq_ab],
+                          axis=1) / det[:, None]
     radii = np.where(det != 0.0, np.linalg.norm(offset, axis=1), np.inf)
     return a + np.nan_to_num(offset), radii
 
@@ -143,7 +144,8 @@ def consensus(points: np.ndarray, weights: np.ndarray, params: FitParams) -> np.
 
 
 def kasa_fit(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, float] | None:
-    """Algebraic circle (c [m], r [m]): weighted least squares of 2 c·p + (r² − ‖c‖²) = ‖p‖²; None if singular."""
+    """Algebraic circle (c [m], r [m]): weighted least squares of 2 c·p + (r² − ‖c‖²) = ‖p‖²;
+    None if singular."""
     design = np.column_stack([2.0 * points, np.ones(len(points))])
     root = np.sqrt(weights)[:, None]
     solution, _, rank, _ = np.linalg.lstsq(design * root, np.sum(points**2, axis=1) * root[:, 0], rcond=None)
@@ -193,17 +195,22 @@ def biweight(residual: np.ndarray, scale: float) -> np.ndarray:
 def refine(points: np.ndarray, weights: np.ndarray, centre: np.ndarray, radius: float,
            params: FitParams) -> tuple[np.ndarray, float]:
     """Iteratively reweighted Gauss–Newton on Σ w_j ρ(e_j/σ̂) + ((r − r₀)/σ_r)², r kept in the prior's
-    bounds: (c_x, c_y, r) [m] (3,) and σ̂ [m]."""
+    bounds (a step past one moves r onto it and the centre by the Newton step for that r):
+    (c_x, c_y, r) [m] (3,) and σ̂ [m]."""
     prior = params.prior
     x = np.array([centre[0], centre[1], radius])
     for _ in range(MAX_ITERATIONS):
         residual, jacobian = linearised(points, x)
         scale = robust_scale(residual, params.noise_floor)
         w = weights * biweight(residual, scale)
-        gradient = jacobian.T @ (w * residual) / scale**2 + np.array([0.0, 0.0, (x[2] - prior.nominal) / prior.spread**2])
-        step = -np.linalg.solve(information(jacobian, w, scale, prior) + 1e-9 * np.eye(3), gradient)
+        prior_gradient = np.array([0.0, 0.0, (x[2] - prior.nominal) / prior.spread**2])
+        gradient = jacobian.T @ (w * residual) / scale**2 + prior_gradient
+        hessian = information(jacobian, w, scale, prior) + 1e-9 * np.eye(3)
+        step = -np.linalg.solve(hessian, gradient)
+        if not prior.minimum <= x[2] + step[2] <= prior.maximum:  # r on its bound: move the centre alone
+            step[2] = np.clip(x[2] + step[2], prior.minimum, prior.maximum) - x[2]
+            step[:2] = -np.linalg.solve(hessian[:2, :2], gradient[:2] + hessian[:2, 2] * step[2])
         x = x + step
-        x[2] = np.clip(x[2], prior.minimum, prior.maximum)
         if np.linalg.norm(step) < STEP_TOLERANCE:
             break
     return x, scale
@@ -229,11 +236,37 @@ def arc_span(points: np.ndarray, centre: np.ndarray) -> float:
     return float(2.0 * np.pi - gaps.max())
 
 
+def curvature_evidence(points: np.ndarray, weights: np.ndarray, residual: np.ndarray,
+                       noise_floor: float) -> tuple[float, float]:
+    """How much better a circle with these residuals e_j [m] explains the weighted points (k, 2) [m]
+    than their best straight line: ((RSS_line − RSS_circle) / σ̂², σ̂² [m²]), σ̂² = RSS_circle / (Σw − 3)
+    (at least ``noise_floor``²)."""
+    rss_circle = float(weights @ residual**2)
+    mean = np.average(points, axis=0, weights=weights)
+    normal = np.linalg.svd((points - mean) * np.sqrt(weights)[:, None], full_matrices=False)[2][-1]
+    rss_line = float(weights @ ((points - mean) @ normal) ** 2)
+    variance = max(noise_floor**2, rss_circle / max(weights.sum() - 3.0, 1.0))
+    return (rss_line - rss_circle) / variance, variance
+
+
+def first_inliers(points: np.ndarray, weights: np.ndarray, params: FitParams,
+                  start: tuple[np.ndarray, float] | None) -> tuple[np.ndarray, tuple[np.ndarray, float]]:
+    """The first inlier mask (k,) and the circle (c [m], r [m]) the refinement starts from: the
+    consensus and Kåsa's circle, or the points within ``start_window`` of ``start`` and ``start``."""
+    if start is None:
+        inliers = consensus(points, weights, params) & (weights > 0.0)
+        return inliers, starting_circle(points[inliers], weights[inliers], params.prior)
+    centre, radius = np.asarray(start[0], dtype=float), float(start[1])
+    inliers = (np.abs(np.linalg.norm(points - centre, axis=1) - radius) < params.start_window) & (weights > 0.0)
+    return inliers, (centre, float(np.clip(radius, params.prior.minimum, params.prior.maximum)))
+
+
 def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: FitParams = FitParams(),
                start: tuple[np.ndarray, float] | None = None) -> CircleFit | None:
     """The outline (centre, radius) [m] of the points (k, 2) [m], each with weight w_j >= 0 (default 1);
-    None when fewer than ``min_points`` inliers remain, they do not bend enough to tell the side, or
-    they do not determine the circle.
+    None when fewer than ``min_points`` inliers remain, they do not bend enough to tell the side
+    (checked after every refinement: a straight surface is given up at once), or they do not
+    determine the circle.
     ``start``: a circle (c [m], r [m]) known to be near, e.g. the previous fit of a tracked object: the
     points within ``start_window`` of it are the first inliers and the refinement starts from it
     (no consensus, no algebraic start). Raises CircleFitError on points or weights that are not
@@ -241,23 +274,17 @@ def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: Fi
     points, weights = _checked(points, weights)
     if np.count_nonzero(weights) < params.min_points:
         return None
-    if start is None:
-        inliers = consensus(points, weights, params) & (weights > 0.0)
-    else:
-        inliers = (np.abs(np.linalg.norm(points - start[0], axis=1) - start[1]) < params.start_window) & (weights > 0.0)
-    for refit in range(MAX_REFITS):  # refit on the inliers of the refined circle while they change
+    inliers, (centre, radius) = first_inliers(points, weights, params, start)
+    for _ in range(MAX_REFITS):  # refit on the inliers of the refined circle while they change
         used = inliers
         if used.sum() < params.min_points:
             return None
-        if refit > 0:
-            centre, radius = x[:2], float(x[2])
-        elif start is None:
-            centre, radius = starting_circle(points[used], weights[used], params.prior)
-        else:
-            centre, radius = np.asarray(start[0], dtype=float), float(np.clip(start[1], params.prior.minimum,
-                                                                               params.prior.maximum))
         x, scale = refine(points[used], weights[used], centre, radius, params)
+        centre, radius = x[:2], float(x[2])
         residual, jacobian = linearised(points, x)
+        evidence, variance = curvature_evidence(points[used], weights[used], residual[used], params.noise_floor)
+        if evidence < params.min_curvature_evidence:
+            return None
         w = weights * biweight(residual, scale)
         covariance = inverse(information(jacobian[used], w[used], scale, params.prior))
         if covariance is None:
@@ -267,21 +294,13 @@ def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: Fi
         inliers = (np.abs(residual) < min(params.inlier_threshold, INLIER_SCALES * scale)) & (weights > 0.0) & ~pinning
         if not (used & pinning).any() and np.count_nonzero(inliers != used) <= SETTLED * used.sum():
             break
-    centre, radius, inliers = x[:2], float(x[2]), used
-    chosen, w = points[inliers], weights[inliers]
-    rss_circle = float(w @ residual[inliers] ** 2)
-    mean = np.average(chosen, axis=0, weights=w)
-    normal = np.linalg.svd((chosen - mean) * np.sqrt(w)[:, None], full_matrices=False)[2][-1]
-    rss_line = float(w @ ((chosen - mean) @ normal) ** 2)
-    variance = max(params.noise_floor**2, rss_circle / max(w.sum() - 3.0, 1.0))
-    if (rss_line - rss_circle) / variance < params.min_curvature_evidence:
-        return None
-    covariance = inverse(information(jacobian[inliers], w * biweight(residual[inliers], np.sqrt(variance)),
-                                     np.sqrt(variance), params.prior))
+    sigma = float(np.sqrt(variance))
+    covariance = inverse(information(jacobian[used], weights[used] * biweight(residual[used], sigma), sigma,
+                                     params.prior))
     if covariance is None:
         return None
     return CircleFit(centre=centre, radius=radius,
                      centre_std=float(np.sqrt(np.linalg.eigvalsh(covariance[:2, :2])[-1])),
                      radius_std=float(np.sqrt(covariance[2, 2])),
-                     rms_residual=float(np.sqrt(rss_circle / w.sum())),
-                     arc_span=arc_span(chosen, centre), inliers=inliers)
+                     rms_residual=float(np.sqrt(weights[used] @ residual[used] ** 2 / weights[used].sum())),
+                     arc_span=arc_span(points[used], centre), inliers=used)

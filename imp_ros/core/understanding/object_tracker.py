@@ -21,7 +21,8 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
    New points that are not inliers of the refit go to the unexplained points (a point of a
    neighbour that fell within the gate).
 3. discovery: unexplained points are kept ``pending_time`` [s]; once ``min_points`` new ones have
-   come, the clusters (``clusters``: gap ``cluster_gap`` [m]) that received any are fitted, and a
+   come, the clusters (``clusters``: gap ``cluster_gap`` [m]) that received any are fitted (on
+   their newest ``discovery_points``: a surface that is not a circle, a wall, costs no more), and a
    circle whose inliers number ≥ ``min_points``, two or more from each of ≥ ``min_readings``
    readings, becomes a new track (a flickering taxel, stray points, a lone reading never do; the
    probe's four side rings see an object's face with several taxels at once). Its inliers leave the pending points,
@@ -67,6 +68,7 @@ class TrackerParams:
     min_readings: int = 3  # readings that gave two or more of them
     pending_time: float = 1.0  # s, unexplained points are kept this long
     pending_points: int = 1000  # and at most this many (the newest)
+    discovery_points: int = 150  # a cluster is fitted on its newest this many points
     memory_points: int = 400  # points kept per track (the newest)
     memory_decay: float = 2.0  # s, τ of the point weights
     refit_points: int = 20  # a track is refitted once it has this many new points
@@ -78,7 +80,8 @@ class TrackerParams:
         for name in ("gate", "cluster_gap", "pending_time", "memory_decay", "motion_threshold", "motion_window"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise TrackerError(f"{name}: expected a finite value > 0, got {getattr(self, name)!r}")
-        for name in ("min_points", "min_readings", "pending_points", "memory_points", "refit_points"):
+        for name in ("min_points", "min_readings", "pending_points", "discovery_points", "memory_points",
+                     "refit_points"):
             if getattr(self, name) < 1:
                 raise TrackerError(f"{name}: expected an integer >= 1, got {getattr(self, name)!r}")
 
@@ -263,7 +266,7 @@ class ObjectTracker:
         labels = clusters(pending.points, params.cluster_gap)
         claimed = np.zeros(len(labels), dtype=bool)
         for label in np.unique(labels[pending.readings > self._examined]):
-            members = np.flatnonzero(labels == label)
+            members = np.flatnonzero(labels == label)[-params.discovery_points:]  # the newest
             if not self._supported(pending.readings[members]):
                 continue
             fit = fit_circle(pending.points[members], params=params.fit)

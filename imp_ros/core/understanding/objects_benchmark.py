@@ -76,6 +76,21 @@ def update_cost(objects: int, readings: int = 2000, hits: int = 20, seed: int = 
     return float(np.median(micro)), float(np.percentile(micro, 99)), len(tracker.tracks())
 
 
+def wall_cost(readings: int = 1000, hits: int = 20, seed: int = 0) -> tuple[float, float]:
+    """µs per ``update`` (median, p99) when every reading's ``hits`` points lie on a straight wall: the
+    worst case, nothing is explained and the pending points are fitted over and over."""
+    rng = np.random.default_rng(seed)
+    tracker = ObjectTracker()
+    durations = []
+    for i in range(readings):
+        points = np.column_stack([rng.uniform(0.0, 0.3, hits), rng.normal(0.0, NOISE, hits)])
+        start = time.perf_counter()
+        tracker.update(i * PERIOD, points)
+        durations.append(time.perf_counter() - start)
+    micro = np.array(durations[readings // 5:]) * 1e6  # once the pending points are full
+    return float(np.median(micro)), float(np.percentile(micro, 99))
+
+
 def pass_by_errors(cylinders: int = 120, seed: int = 1) -> tuple[np.ndarray, np.ndarray, int]:
     """Centre and radius errors [m] of the track of each of ``cylinders`` random cylinders (radius
     3–10 cm) that the probe passes in a straight line, 1–6 cm from its side, over ±15 cm; and how many
@@ -102,13 +117,14 @@ def pass_by_errors(cylinders: int = 120, seed: int = 1) -> tuple[np.ndarray, np.
 
 
 def bench_objects() -> dict[str, float]:
-    """Tracker update cost [µs] with 3 and 10 tracks, ~20 hits a reading; circle accuracy [mm] over
-    120 cylinders passed by the probe (median, p95, max)."""
+    """Tracker update cost [µs] with 3 and 10 tracks, ~20 hits a reading, and with a wall; circle
+    accuracy [mm] over 120 cylinders passed by the probe (median, p95, max)."""
     results: dict[str, float] = {}
     for objects in (3, 10):
         median, p99, tracks = update_cost(objects)
         results.update({f"update_us_median_{objects}_objects": median, f"update_us_p99_{objects}_objects": p99,
                         f"tracks_{objects}_objects": float(tracks)})
+    results["update_us_median_wall"], results["update_us_p99_wall"] = wall_cost()
     centre_errors, radius_errors, missed = pass_by_errors()
     for name, errors in (("centre", centre_errors), ("radius", radius_errors)):
         for label, q in (("median", 50), ("p95", 95), ("max", 100)):
