@@ -21,6 +21,7 @@ RANGE = 0.10  # m
 NOISE = 0.0005  # m
 STEP = 0.004  # m of tool travel between readings
 PERIOD = 0.02  # s between readings
+STATISTICS = ("median", "mean", "p99")
 
 
 def ring_hits(tool: np.ndarray, centres: np.ndarray, radii: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -50,9 +51,9 @@ def scene(count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]
     return np.array(centres), np.array(radii)
 
 
-def update_cost(objects: int, readings: int = 2000, hits: int = 20, seed: int = 0) -> tuple[float, float, int]:
-    """µs per ``update`` (median, p99) with ``hits`` points a reading on 1–3 of ``objects`` known discs,
-    and the number of tracks at the end."""
+def update_cost(objects: int, readings: int = 2000, hits: int = 20, seed: int = 0) -> tuple[float, float, float, int]:
+    """µs per ``update`` (median, mean, p99) with ``hits`` points a reading on 1–3 of ``objects`` known
+    discs, and the number of tracks at the end."""
     rng = np.random.default_rng(seed)
     centres, radii = scene(objects, rng)
     tracker = ObjectTracker()
@@ -73,11 +74,11 @@ def update_cost(objects: int, readings: int = 2000, hits: int = 20, seed: int = 
         tracker.update((40 * objects + i) * PERIOD, points)
         durations.append(time.perf_counter() - start)
     micro = np.array(durations) * 1e6
-    return float(np.median(micro)), float(np.percentile(micro, 99)), len(tracker.tracks())
+    return float(np.median(micro)), float(micro.mean()), float(np.percentile(micro, 99)), len(tracker.tracks())
 
 
-def wall_cost(readings: int = 1000, hits: int = 20, seed: int = 0) -> tuple[float, float]:
-    """µs per ``update`` (median, p99) when every reading's ``hits`` points lie on a straight wall: the
+def wall_cost(readings: int = 1000, hits: int = 20, seed: int = 0) -> tuple[float, float, float]:
+    """µs per ``update`` (median, mean, p99) when every reading's ``hits`` points lie on a straight wall: the
     worst case, nothing is explained and the pending points are fitted over and over."""
     rng = np.random.default_rng(seed)
     tracker = ObjectTracker()
@@ -88,7 +89,7 @@ def wall_cost(readings: int = 1000, hits: int = 20, seed: int = 0) -> tuple[floa
         tracker.update(i * PERIOD, points)
         durations.append(time.perf_counter() - start)
     micro = np.array(durations[readings // 5:]) * 1e6  # once the pending points are full
-    return float(np.median(micro)), float(np.percentile(micro, 99))
+    return float(np.median(micro)), float(micro.mean()), float(np.percentile(micro, 99))
 
 
 def pass_by_errors(cylinders: int = 120, seed: int = 1) -> tuple[np.ndarray, np.ndarray, int]:
@@ -121,10 +122,10 @@ def bench_objects() -> dict[str, float]:
     accuracy [mm] over 120 cylinders passed by the probe (median, p95, max)."""
     results: dict[str, float] = {}
     for objects in (3, 10):
-        median, p99, tracks = update_cost(objects)
-        results.update({f"update_us_median_{objects}_objects": median, f"update_us_p99_{objects}_objects": p99,
-                        f"tracks_{objects}_objects": float(tracks)})
-    results["update_us_median_wall"], results["update_us_p99_wall"] = wall_cost()
+        *costs, tracks = update_cost(objects)
+        results.update({f"update_us_{label}_{objects}_objects": cost for label, cost in zip(STATISTICS, costs)})
+        results[f"tracks_{objects}_objects"] = float(tracks)
+    results.update({f"update_us_{label}_wall": cost for label, cost in zip(STATISTICS, wall_cost())})
     centre_errors, radius_errors, missed = pass_by_errors()
     for name, errors in (("centre", centre_errors), ("radius", radius_errors)):
         for label, q in (("median", 50), ("p95", 95), ("max", 100)):
