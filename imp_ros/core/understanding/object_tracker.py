@@ -33,8 +33,8 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
 
 Objects do not vanish: a track stays, with its ``last_seen`` [s], until ``forget`` is asked.
 Bad input: points not of shape (k, 2) raise TrackerError; non-finite points are counted in
-``invalid_points`` and dropped; a reading older than the previous one is counted in
-``out_of_order`` and ignored.
+``invalid_points`` and dropped; a reading older than the previous one, or with a stamp that is not
+finite, is counted in ``out_of_order`` and ignored.
 """
 
 from __future__ import annotations
@@ -119,6 +119,8 @@ class TrackerCounters:
 
 @dataclass
 class _TrackState:
+    """A track's circle, point memory (world frame, m; stamps s) and bookkeeping."""
+
     id: int
     fit: CircleFit
     points: np.ndarray  # (m, 2) m
@@ -130,6 +132,7 @@ class _TrackState:
     unfitted: int = 0  # newest points not yet in a fit
 
     def snapshot(self) -> Track:
+        """The caller's copy."""
         fit = self.fit
         return Track(self.id, fit.centre.copy(), fit.radius, fit.centre_std, fit.radius_std, fit.arc_span,
                      self.status, self.first_seen, self.last_seen, self.readings, len(self.points))
@@ -137,6 +140,8 @@ class _TrackState:
 
 @dataclass
 class _Pending:
+    """Unexplained points [m], their stamps [s] and reading numbers."""
+
     points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
     stamps: np.ndarray = field(default_factory=lambda: np.empty(0))
     readings: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))  # reading number
