@@ -16,6 +16,7 @@ from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import parse_scenario
 from imp_ros.core.skin.calibration import default_calibration_path, load_calibration
 from imp_ros.core.skin.layout import default_layout_path, load_layout
+from imp_ros.core.skin.taxel_stream import STATUS_NEAR, STATUS_VALID
 from imp_ros.core.understanding.object_tracker import ObjectTracker
 from imp_ros.core.understanding.proximity_points import ProximityInputError, surface_points
 from imp_ros.sim.skin import SimulatedSkin, SkinNoise
@@ -52,6 +53,15 @@ def test_table_hits_steep_rays_and_invalid_readings_are_rejected_and_counted():
     assert (found.table, found.steep, found.invalid) == (2, 1, 3)
 
 
+def test_taxels_marked_not_valid_give_no_points():
+    positions = np.tile([0.4, 0.0, 0.05], (3, 1))
+    normals = np.tile([1.0, 0.0, 0.0], (3, 1))
+    status = np.array([STATUS_VALID | STATUS_NEAR, STATUS_NEAR, 0], dtype=np.uint8)  # the last: a stale reading's
+    found = surface_points(positions, normals, np.full(3, 0.03), 0.0, valid=(status & STATUS_VALID) > 0)
+    np.testing.assert_array_equal(found.taxels, [0])
+    assert found.invalid == 2
+
+
 def test_the_table_plane_is_the_given_height():
     positions, normals = np.array([[0.5, 0.0, 0.83]]), np.array([[0.0, 0.0, -1.0]])
     assert surface_points(positions, normals, np.array([0.03]), z_table=0.8).table == 1
@@ -60,15 +70,16 @@ def test_the_table_plane_is_the_given_height():
     assert surface_points(positions, slanted, np.array([0.03]), z_table=0.81).table == 1
 
 
-@pytest.mark.parametrize("positions, normals, proximity, z_table", [
-    (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(4), 0.0),
-    (np.zeros((3, 2)), np.zeros((3, 3)), np.zeros(3), 0.0),
-    (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 1)), 0.0),
-    (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.nan),
+@pytest.mark.parametrize("positions, normals, proximity, z_table, valid", [
+    (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(4), 0.0, None),
+    (np.zeros((3, 2)), np.zeros((3, 3)), np.zeros(3), 0.0, None),
+    (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 1)), 0.0, None),
+    (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.nan, None),
+    (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), 0.0, np.ones(2, dtype=bool)),
 ])
-def test_surface_points_refuse_arrays_that_do_not_match(positions, normals, proximity, z_table):
+def test_surface_points_refuse_arrays_that_do_not_match(positions, normals, proximity, z_table, valid):
     with pytest.raises(ProximityInputError):
-        surface_points(positions, normals, proximity, z_table)
+        surface_points(positions, normals, proximity, z_table, valid)
 
 
 # --- in the simulator ---------------------------------------------------------------------------

@@ -9,7 +9,9 @@ geometry and augmented by the Z-axis direction"), so their outline in the 2D wor
 horizontal projection (s_x, s_y) of the points on their sides. Readings that are not such points
 are rejected, each kind counted:
 
-- invalid: d NaN or < 0, or a position or normal that is not finite (a broken taxel, a bad frame);
+- invalid: d NaN or < 0, a position or normal that is not finite (a broken taxel, a bad frame), or
+  a taxel the caller marks not valid (``valid``: the VALID bit of ``TaxelReading.status``; a stale
+  reading, whose status is 0, gives no points at all);
 - nothing: d = +inf, nothing within the taxel's range (the normal case, not an error);
 - table: s_z within ``table_tolerance`` of the table top z_table, or below it (the tool's tip disc
   and the forearm see the table);
@@ -48,22 +50,25 @@ def surface_points(
     normals: np.ndarray,
     proximity: np.ndarray,
     z_table: float,
+    valid: np.ndarray | None = None,
     table_tolerance: float = TABLE_TOLERANCE,
     max_ray_slope: float = MAX_RAY_SLOPE,
 ) -> SurfacePoints:
     """Object-side points s_i = p_i + d_i n_i [m] of N taxels (positions (N, 3) m, normals (N, 3),
-    proximity (N,) m), projected on the table plane; z_table [m] is the table top's height."""
+    proximity (N,) m, optional ``valid`` (N,) bool), projected on the table plane; z_table [m] is the
+    table top's height."""
     positions, normals, proximity = (np.asarray(a, dtype=float) for a in (positions, normals, proximity))
     n = proximity.shape[0] if proximity.ndim == 1 else -1
-    if proximity.ndim != 1 or positions.shape != (n, 3) or normals.shape != (n, 3):
-        raise ProximityInputError(f"expected positions (N, 3), normals (N, 3), proximity (N,); got "
-                                  f"{positions.shape}, {normals.shape}, {proximity.shape}")
+    valid = np.ones(max(n, 0), dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
+    if proximity.ndim != 1 or positions.shape != (n, 3) or normals.shape != (n, 3) or valid.shape != (n,):
+        raise ProximityInputError(f"expected positions (N, 3), normals (N, 3), proximity (N,), valid (N,); got "
+                                  f"{positions.shape}, {normals.shape}, {proximity.shape}, {valid.shape}")
     if not np.isfinite(z_table):
         raise ProximityInputError(f"z_table: expected a finite height [m], got {z_table!r}")
     pose_ok = np.isfinite(positions).all(axis=1) & np.isfinite(normals).all(axis=1)
     with np.errstate(invalid="ignore"):
         reading_ok = (proximity >= 0.0) & ~np.isnan(proximity)
-    invalid = ~(pose_ok & reading_ok)
+    invalid = ~(pose_ok & reading_ok & valid)
     near = ~invalid & np.isfinite(proximity)
     steep = near & (np.abs(normals[:, 2]) > np.sin(max_ray_slope))
     seen = positions[near] + proximity[near, None] * normals[near]
