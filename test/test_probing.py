@@ -48,3 +48,14 @@ def test_probing_finds_the_class_and_the_stiffness_and_confidence_rises(setup, s
     assert sigma[0] == 0.0, "no confidence from the first few pairs"
     assert sigma[:tenth].mean() < sigma[-tenth:].mean(), f"σ rises as pairs accumulate: {np.round(sigma[::8], 3)}"
     assert result.estimate.confidence >= 0.8
+
+
+@pytest.mark.parametrize("stiffness, damping", [(200.0, 10.0), (2000.0, 30.0)])
+def test_without_table_friction_the_damping_is_separated_from_the_stiffness(setup, stiffness, damping):
+    """Δx and ẋ are measured apart (ẋ from q̇), so D is found as well as K; with table friction D also
+    holds its equivalent damping ~4 μ m g / (π ω A), which is why the cases above do not check D."""
+    spec = ObjectSpec("frictionless", 0.5, 0.05, "elastic", radius=0.05, height=0.1, mass=0.2, friction=0.0,
+                      stiffness=stiffness, damping=damping)
+    estimate = probe_object(spec, DURATION, seed=1, setup=setup).estimate
+    assert estimate.stiffness == pytest.approx(stiffness, rel=0.05)
+    assert estimate.damping == pytest.approx(damping, rel=0.10)

@@ -4,8 +4,9 @@ Paper symbols and their names here (one scalar per pair, along the push directio
     ψ(t) = [Δx_m, ẋ_m, F_m]ᵀ  (eq. 5)   ContactPair(displacement, velocity, force)
     p_m   contact point (eq. 6)          ``point``: force-weighted centroid of the contact taxels [m]
     Δx_m  (eq. 6)                        displacement = (p_m(t) − p_m(t₀))·n [m], t₀ the episode's first reading
-    ẋ_m = J(q) q̇  (eq. 7)                velocity = (J_c(q) q̇)·n [m/s], J_c the Jacobian of the contact
-                                         taxels' link at p_m (LOCAL_WORLD_ALIGNED): v_link + ω × (p_m − o_link)
+    ẋ_m = J(q) q̇  (eq. 7)                velocity = (J_c(q) q̇)·n [m/s], J_c the Jacobian at p_m of the link
+                                         of the most-loaded contact taxel (LOCAL_WORLD_ALIGNED):
+                                         v_link + ω × (p_m − o_link), the velocity of the arm's material point
     F_m = R F_z  (eq. 8)                 force = Σ f_i n_i·n [N] over the contact taxels (taxel normals n_i
                                          already rotated to the world frame by the bridge)
     then y = F_m = K Δx_m + D ẋ_m + C, θ = [K, D, C] (estimation.py).
