@@ -1,4 +1,4 @@
-"""Probing one object in-process (no ROS): the skin → bridge → contact pairs → estimate chain on the fake hardware.
+"""Probing one object in-process (no ROS): skin → bridge → contact pairs → estimate → class on the fake hardware.
 
 What the graph does, in one process and in lock-step: PyBullet at ``physics_step`` with the object
 alone on the table; the LowLevelController in impedance mode every ``control_period`` (its joint
