@@ -29,6 +29,7 @@ Steps of ``fit_circle``:
 5. curvature check, after every refinement: the circle must explain the inliers better than a
    straight line by more than ``min_curvature_evidence`` (RSS_line − RSS_circle in units of σ̂², a
    χ² with 1 dof): otherwise the side of the line the object lies on is unknown and there is no fit.
+   Not with a start circle, which tells the side.
 
 Uncertainty: the covariance Σ = (Σ_j w_j ψ_j J_jᵀJ_j / σ̂² + prior)⁻¹ of (c, r), σ̂² the inliers'
 residual variance (≥ ``noise_floor``²); it does not include the prior's pull (a bias on short arcs).
@@ -269,7 +270,8 @@ def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: Fi
     determine the circle.
     ``start``: a circle (c [m], r [m]) known to be near, e.g. the previous fit of a tracked object: the
     points within ``start_window`` of it are the first inliers and the refinement starts from it
-    (no consensus, no algebraic start). Raises CircleFitError on points or weights that are not
+    (no consensus, no algebraic start, no curvature check: the start tells the side, and a flat
+    arc is fitted on the prior). Raises CircleFitError on points or weights that are not
     finite or of the wrong shape."""
     points, weights = _checked(points, weights)
     if np.count_nonzero(weights) < params.min_points:
@@ -283,7 +285,7 @@ def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: Fi
         centre, radius = x[:2], float(x[2])
         residual, jacobian = linearised(points, x)
         evidence, variance = curvature_evidence(points[used], weights[used], residual[used], params.noise_floor)
-        if evidence < params.min_curvature_evidence:
+        if start is None and evidence < params.min_curvature_evidence:
             return None
         w = weights * biweight(residual, scale)
         covariance = inverse(information(jacobian[used], w[used], scale, params.prior))

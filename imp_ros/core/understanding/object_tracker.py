@@ -39,7 +39,7 @@ finite, is counted in ``out_of_order`` and ignored.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -72,12 +72,15 @@ class TrackerParams:
     memory_points: int = 400  # points kept per track (the newest)
     memory_decay: float = 2.0  # s, τ of the point weights
     refit_points: int = 20  # a track is refitted once it has this many new points
+    spot: float = 0.003  # m, points in one square of this side weigh as one
     motion_threshold: float = 0.0015  # m, shift of the outline that means the object moved
-    motion_window: float = 0.2  # s, points kept when it moved
+    held_radius: float = 0.002  # m, spread of the radius prior while it moves (its size does not change)
+    moved_support: float = 0.8  # share of the fresh points a moved circle must explain
     fit: FitParams = FitParams()
 
     def __post_init__(self) -> None:
-        for name in ("gate", "cluster_gap", "pending_time", "memory_decay", "motion_threshold", "motion_window"):
+        for name in ("gate", "cluster_gap", "pending_time", "memory_decay", "spot", "motion_threshold",
+                     "held_radius", "moved_support"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise TrackerError(f"{name}: expected a finite value > 0, got {getattr(self, name)!r}")
         for name in ("min_points", "min_readings", "pending_points", "discovery_points", "memory_points",
@@ -130,6 +133,10 @@ class _TrackState:
     readings: int = 1
     status: str = "unknown"
     unfitted: int = 0  # newest points not yet in a fit
+    size: float = np.nan  # m, the radius fitted before it last moved (held while it moves)
+
+    def __post_init__(self) -> None:
+        self.size = self.fit.radius
 
     def snapshot(self) -> Track:
         """The caller's copy."""
@@ -210,27 +217,43 @@ class ObjectTracker:
         unexplained = [points[owner == -1]]
         for track_id in np.unique(owner[owner >= 0]):
             unexplained.append(self._refit(self._tracks[int(track_id)], points[owner == track_id], stamp))
-        self._discover(np.vstack(unexplained), stamp)
+        unexplained = np.vstack(unexplained)
+        inside = self._inside(unexplained)
+        self.counters.inside += int(inside.sum())
+        self._discover(unexplained[~inside], stamp)
         self._merge()
         return self.tracks()
 
+    def _discs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every track's id (m,), centre (m, 2) [m] and radius (m,) [m]."""
+        states = list(self._tracks.values())
+        return (np.array([t.id for t in states], dtype=int), np.array([t.fit.centre for t in states]).reshape(-1, 2),
+                np.array([t.fit.radius for t in states]))
+
     def _associate(self, points: np.ndarray) -> np.ndarray:
-        """Track id (k,) of each point: the nearest circle within the gate; −1 unexplained, −2 inside a disc."""
+        """Track id (k,) of each point: the nearest circle within the gate, else the disc it lies in
+        (an object pushed away from the arm: its near face moves into the old disc); −1 unexplained."""
         owner = np.full(len(points), -1)
         if not self._tracks or not len(points):
             return owner
-        ids = np.array(list(self._tracks))
-        centres = np.array([t.fit.centre for t in self._tracks.values()])
-        radii = np.array([t.fit.radius for t in self._tracks.values()])
+        ids, centres, radii = self._discs()
         distance = np.linalg.norm(points[:, None, :] - centres[None, :, :], axis=2)
         residual = np.abs(distance - radii)
         nearest = np.argmin(residual, axis=1)
         near = residual[np.arange(len(points)), nearest] < self.params.gate
+        depth = (radii - distance) / radii  # > 0 inside a disc
+        within = ~near & (depth.max(axis=1) > 0.0)
         owner[near] = ids[nearest[near]]
-        inside = ~near & (distance < radii - self.params.gate).any(axis=1)
-        owner[inside] = -2
-        self.counters.inside += int(inside.sum())
+        owner[within] = ids[np.argmax(depth, axis=1)[within]]
         return owner
+
+    def _inside(self, points: np.ndarray) -> np.ndarray:
+        """Whether each point (k, 2) [m] lies deeper than the gate inside a track's disc (k,) bool."""
+        if not self._tracks or not len(points):
+            return np.zeros(len(points), dtype=bool)
+        _, centres, radii = self._discs()
+        distance = np.linalg.norm(points[:, None, :] - centres[None, :, :], axis=2)
+        return (distance < radii - self.params.gate).any(axis=1)
 
     def _refit(self, track: _TrackState, points: np.ndarray, stamp: float) -> np.ndarray:
         """Append the points to the track's memory and, once it has ``refit_points`` new ones, refit its
@@ -244,12 +267,16 @@ class ObjectTracker:
         if track.unfitted < self.params.refit_points:
             return np.empty((0, 2))
         fresh = np.arange(len(track.points)) >= len(track.points) - track.unfitted
-        if moved(track.points, fresh, track.fit.centre, track.fit.radius, self.params.motion_threshold):
-            recent = track.stamps >= stamp - self.params.motion_window
-            track.points, track.stamps, fresh = track.points[recent], track.stamps[recent], fresh[recent]
+        weights = np.exp((track.stamps - stamp) / self.params.memory_decay) * spread(track.points, self.params.spot)
+        fit = self._moved_fit(track, fresh, weights)
+        if fit is not None:  # pushed: the fresh points alone
+            track.points, track.stamps, fresh = track.points[fresh], track.stamps[fresh], fresh[fresh]
             self.counters.moves += 1
-        fit = fit_circle(track.points, np.exp((track.stamps - stamp) / self.params.memory_decay), self.params.fit,
-                         start=(track.fit.centre, track.fit.radius))
+        else:
+            fit = fit_circle(track.points, weights, self.params.fit, start=(track.fit.centre, track.fit.radius))
+            if fit is None:  # the last circle was poor: a fresh consensus
+                fit = fit_circle(track.points, weights, self.params.fit)
+            track.size = track.fit.radius if fit is None else fit.radius
         if fit is None:
             return np.empty((0, 2))
         rejected = fresh & ~fit.inliers
@@ -257,6 +284,25 @@ class ObjectTracker:
         track.fit, track.unfitted = fit, 0
         track.points, track.stamps = track.points[~rejected], track.stamps[~rejected]
         return evicted
+
+    def _moved_fit(self, track: _TrackState, fresh: np.ndarray, weights: np.ndarray) -> CircleFit | None:
+        """The circle of the fresh points (mask) if they show the object moved: their outline shifted
+        by more than ``motion_threshold`` from the older points' at the same bearings, and nearly all
+        of them (``moved_support``) lie on one circle of the radius it had before it moved. Points
+        scattered inside the disc (hits on its top, noise) fail the second test."""
+        shift = outline_shift(track.points, fresh, track.fit.centre, track.fit.radius)
+        if abs(shift) <= self.params.motion_threshold:
+            return None
+        points = track.points[fresh]
+        start = (track.fit.centre + shift * bearing(points, track.fit.centre), track.size)
+        fit = fit_circle(points, weights[fresh], self._held(track.size), start=start)
+        return fit if fit is not None and fit.inliers.mean() >= self.params.moved_support else None
+
+    def _held(self, radius: float) -> FitParams:
+        """The fit's settings with the radius prior narrowed to ``radius`` ± ``held_radius`` [m]."""
+        prior = self.params.fit.prior
+        nominal = float(np.clip(radius, prior.minimum, prior.maximum))
+        return replace(self.params.fit, prior=replace(prior, nominal=nominal, spread=self.params.held_radius))
 
     def _discover(self, points: np.ndarray, stamp: float) -> None:
         """Add unexplained points to the pending ones; make tracks of the clusters that now fit a circle."""
@@ -315,26 +361,43 @@ class ObjectTracker:
         fit = fit_circle(older.points, np.exp((older.stamps - older.stamps.max()) / self.params.memory_decay),
                          self.params.fit)
         older.fit, older.unfitted = (fit if fit is not None else older.fit), 0
+        older.size = older.fit.radius
         older.first_seen = min(older.first_seen, newer.first_seen)
         older.last_seen = max(older.last_seen, newer.last_seen)
         older.readings += newer.readings
         older.status = newer.status if older.status == "unknown" else older.status
 
 
-def moved(points: np.ndarray, fresh: np.ndarray, centre: np.ndarray, radius: float, threshold: float) -> bool:
-    """Whether the fresh points (mask) of an object's memory (k, 2) [m] show that it moved: the median of
-    their signed residuals ‖p − c‖ − r differs by more than ``threshold`` [m] from that of the older
-    points at the same bearings (≥ 3 of them). Fresh points at bearings not seen before only extend
-    the outline: no verdict."""
+def outline_shift(points: np.ndarray, fresh: np.ndarray, centre: np.ndarray, radius: float) -> float:
+    """How far [m] the fresh points (mask) of an object's memory (k, 2) [m] lie outside the circle
+    (c [m], r [m]) compared with the older points at the same bearings (≥ 3 of them): the median of
+    their signed residuals ‖p − c‖ − r minus that of the older ones (< 0: the face moved into the
+    disc, the object was pushed away). 0 when too few older points share their bearings: fresh
+    points where none were before only extend the outline."""
     offset = points - centre
     residual = np.linalg.norm(offset, axis=1) - radius
-    bearing = np.arctan2(offset[:, 1], offset[:, 0])
-    middle = np.angle(np.mean(np.exp(1j * bearing[fresh])))
-    relative = np.angle(np.exp(1j * (bearing - middle)))
+    angle = np.arctan2(offset[:, 1], offset[:, 0])
+    middle = np.angle(np.mean(np.exp(1j * angle[fresh])))
+    relative = np.angle(np.exp(1j * (angle - middle)))
     overlap = ~fresh & (relative >= relative[fresh].min()) & (relative <= relative[fresh].max())
     if overlap.sum() < 3:
-        return False
-    return abs(float(np.median(residual[fresh]) - np.median(residual[overlap]))) > threshold
+        return 0.0
+    return float(np.median(residual[fresh]) - np.median(residual[overlap]))
+
+
+def bearing(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Unit vector (2,) from ``centre`` [m] towards the points (k, 2) [m] on average."""
+    mean = np.mean((points - centre) / np.linalg.norm(points - centre, axis=1, keepdims=True), axis=0)
+    return mean / max(float(np.linalg.norm(mean)), 1e-12)
+
+
+def spread(points: np.ndarray, spot: float) -> np.ndarray:
+    """Weight (k,) of each point (k, 2) [m]: 1 / the number of points in its square cell of side
+    ``spot`` [m]. The same spot seen again and again (an arm that moves straight at an object, one
+    that stands still) is one measurement, not many: its error does not average out."""
+    _, member, counts = np.unique(np.floor(points / spot).astype(np.int64), axis=0, return_inverse=True,
+                                  return_counts=True)
+    return 1.0 / counts[member.ravel()]
 
 
 def clusters(points: np.ndarray, gap: float) -> np.ndarray:
