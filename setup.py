@@ -45,6 +45,7 @@ setup(
             'imp_planner = imp_ros.nodes.planner:main',
             'imp_recorder = imp_ros.nodes.recorder:main',
             'imp_driver_bridge = imp_ros.nodes.driver_bridge:main',
+            'imp_understanding = imp_ros.nodes.understanding:main',
         ],
     },
 )

@@ -88,3 +88,16 @@ def test_taxels_are_stamped_when_sensed(post_run):
     errors = np.array([stamp(msg) - (msg.sequence + 1) * SKIN_PERIOD for _, msg in read_topic(post_run, "/skin/taxels")])
     settled = errors[len(errors) // 2:]
     assert np.max(np.abs(settled)) < 1e-3, f"stamp error {np.max(np.abs(settled)) * 1e3:.3f} ms"
+
+
+@pytest.mark.graph
+def test_the_post_is_found_from_proximity_and_classified_fixed_by_touch(post_run):
+    objects = [msg for _, msg in read_topic(post_run, "/understanding/objects")]
+    models = [msg for _, msg in read_topic(post_run, "/understanding/contact_models")]
+    last = objects[-1]
+    assert len(last.ids) == 1, f"one object, got ids {list(last.ids)}"
+    centre = np.array([last.x[0], last.y[0]])
+    assert np.linalg.norm(centre - POST) < 0.01 and abs(last.radius[0] - 0.04) < 0.01
+    assert last.classes[0] == last.INOPERABLE
+    final = models[-1]
+    assert list(final.object_ids) == [last.ids[0]] and final.classes[0] == "fixed" and final.pairs[0] > 20

@@ -25,7 +25,6 @@ fails later is counted (transport_errors), closed and reopened every second.
 
 from __future__ import annotations
 
-import array
 import math
 import select
 import threading
@@ -45,11 +44,12 @@ from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.skin.calibration import CalibrationError, TareRefused, default_calibration_path, load_calibration
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
 from imp_ros.core.skin.taxel_kinematics import KinematicsError
-from imp_ros.core.skin.taxel_stream import StreamParams, TaxelReading, TaxelStream
+from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
 from imp_ros.drivers.tacsuit_transport import SerialTransport, Transport, TransportError, UdpTransport
-from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg
+from imp_ros.nodes.conversions import diagnostics, to_seconds
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
+from imp_ros.nodes.skin_messages import to_msg
 
 PARAMS = [
     Param("transport", "udp", "how the skin controller's frames arrive", choices=("udp", "serial")),
@@ -70,22 +70,6 @@ PARAMS = [
 READ_TIMEOUT = 0.1  # s, longest select() wait: bounds the reader's reaction to close()
 REOPEN_PERIOD = 1.0  # s between attempts to reopen a transport that failed
 STALE_PERIOD = 0.1  # s, the stale timer (10 Hz)
-
-
-def _floats(values: np.ndarray) -> array.array:
-    """float32[] field without a per-element check (flat, C order)."""
-    return array.array("f", np.ascontiguousarray(values, dtype=np.float32).tobytes())
-
-
-def to_msg(reading: TaxelReading) -> TaxelArray:
-    """A TaxelArray of ``reading`` (positions and normals flattened x, y, z per taxel), frame ``world``."""
-    msg = TaxelArray(sequence=reading.sequence, stale=reading.stale)
-    msg.header.stamp, msg.header.frame_id = to_time_msg(reading.stamp), "world"
-    msg.ids = array.array("I", reading.ids.astype(np.uint32).tobytes())
-    msg.positions, msg.normals = _floats(reading.positions), _floats(reading.normals)
-    msg.proximity, msg.force = _floats(reading.proximity), _floats(reading.force)
-    msg.status = array.array("B", reading.status.astype(np.uint8).tobytes())
-    return msg
 
 
 def _config_file(value: str, default: Path) -> Path:

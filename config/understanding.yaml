@@ -1,0 +1,11 @@
+# Environment understanding: parameters of the node `understanding`. SI units.
+understanding:
+  ros__parameters:
+    use_sim_time: false         # runs on the readings' and joint states' stamps (robot time)
+    table_height: 0.0           # m, table top (the bringup sets the scenario's)
+    layout: ""                  # skin layout file; empty: config/skin/layout.yaml
+    assign_distance: 0.02       # m, a contact this close to an object's outline is on it
+    forgetting: 1.0             # λ of the recursive least squares (1: no forgetting)
+    confidence_threshold: 0.8   # σ an object's model needs before it is classified
+    publish_rate: 10.0          # Hz, /understanding/objects, /contact_models, /markers
+    max_extrapolation: 0.005    # s, longest hold of the newest joint state past its stamp

@@ -1,0 +1,146 @@
+"""The environment understanding of paper III-A, one skin reading at a time: objects and their contact models.
+
+Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [rad/s] at its stamp):
+
+1. objects: the proximity hits' surface points (``proximity_points.surface_points``; the table and
+   steep rays left out) update the object domain 𝒪(t) (``object_tracker.ObjectTracker``);
+2. contact: the reading's contact taxels give a stimulus–response pair ψ = [Δx, ẋ, F]
+   (``contact_pairs.ContactPairBuilder``, eqs. 5–8), assigned to the object whose circle is
+   nearest to the contact point (within ``assign_distance`` of its outline; else counted
+   ``unassigned``: a contact with something not seen yet is not folded into any model);
+3. model: the object's recursive least squares (``estimation.RecursiveEstimator``, eqs. 9–15)
+   gives θ = [K, D, C] with its covariance, J1 and confidence σ; with the peak force and the
+   contact point's displacement span of its contact episode, ``classification.classify`` names it
+   unknown, fixed, movable or elastic, and the track is marked inoperable (fixed) or operable.
+
+A new contact episode on an object continues its estimate: Δx restarts with the episode, which an
+elastic object (back at rest when released) and a movable one (K ≈ 0) both allow.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.skin.layout import SkinLayout
+from imp_ros.core.skin.taxel_stream import STATUS_VALID, TaxelReading
+from imp_ros.core.understanding.classification import ClassifierParams, classify
+from imp_ros.core.understanding.contact_pairs import ContactPair, ContactPairBuilder, PairParams
+from imp_ros.core.understanding.estimation import ConfidenceParams, ContactModelEstimate, RecursiveEstimator
+from imp_ros.core.understanding.object_tracker import ObjectTracker, Track, TrackerParams
+from imp_ros.core.understanding.proximity_points import surface_points
+
+TRACK_STATUS = {"unknown": "unknown", "fixed": "inoperable", "movable": "operable", "elastic": "operable"}
+
+
+@dataclass(frozen=True)
+class EnvironmentParams:
+    """Settings of the environment model (SI units)."""
+
+    table_height: float = 0.0  # m, the table top's z
+    assign_distance: float = 0.02  # m, a contact point this close to an object's outline is on it
+    forgetting: float = 1.0  # λ of the recursive least squares
+    tracker: TrackerParams = TrackerParams()
+    pairs: PairParams = PairParams()
+    confidence: ConfidenceParams = ConfidenceParams()
+    classifier: ClassifierParams = ClassifierParams()
+
+
+@dataclass
+class ObjectContactModel:
+    """What the contacts with one object have shown: θ estimate, peak force, displacement span, class."""
+
+    object_id: int
+    estimator: RecursiveEstimator
+    peak_force: float = 0.0  # N, the largest F of its pairs
+    episode: int = -1  # the contact episode of the span below
+    displacement_low: float = math.inf  # m, of the current episode
+    displacement_high: float = -math.inf
+    label: str = "unknown"
+    estimate: ContactModelEstimate | None = None
+
+    @property
+    def displacement_span(self) -> float:
+        """m, how far the contact point moved along the push in the current episode."""
+        return max(self.displacement_high - self.displacement_low, 0.0)
+
+    def add(self, pair: ContactPair, classifier: ClassifierParams) -> None:
+        """Fold one pair in, re-estimate and re-classify."""
+        if not self.estimator.update(pair.displacement, pair.velocity, pair.force):
+            return
+        if pair.episode != self.episode:
+            self.episode, self.displacement_low, self.displacement_high = pair.episode, math.inf, -math.inf
+        self.peak_force = max(self.peak_force, pair.force)
+        self.displacement_low = min(self.displacement_low, pair.displacement)
+        self.displacement_high = max(self.displacement_high, pair.displacement)
+        self.estimate = self.estimator.estimate()
+        self.label = classify(self.estimate, self.peak_force, self.displacement_span, classifier)
+
+
+@dataclass
+class EnvironmentCounters:
+    """Readings handled, pairs made and those that no object could take."""
+
+    readings: int = 0
+    surface_points: int = 0
+    pairs: int = 0
+    unassigned_pairs: int = 0
+
+
+@dataclass(frozen=True)
+class EnvironmentUpdate:
+    """The result of one reading: every track, and the model the reading's pair changed (if any)."""
+
+    tracks: list[Track]
+    changed: ObjectContactModel | None = None
+
+
+def nearest_object(tracks: list[Track], point: np.ndarray, within: float) -> Track | None:
+    """The track whose outline is nearest to ``point`` (2,) [m], if within ``within`` [m] of it."""
+    best, best_gap = None, within
+    for track in tracks:
+        gap = abs(float(np.linalg.norm(point - track.centre)) - track.radius)
+        if gap <= best_gap:
+            best, best_gap = track, gap
+    return best
+
+
+class EnvironmentModel:
+    """Objects from proximity, contact pairs and a contact model per touched object."""
+
+    def __init__(self, robot: RobotModel, layout: SkinLayout, params: EnvironmentParams = EnvironmentParams()) -> None:
+        self.params = params
+        self.counters = EnvironmentCounters()
+        self.tracker = ObjectTracker(params.tracker)
+        self.pairs = ContactPairBuilder(robot, layout, params.table_height, params.pairs)
+        self.models: dict[int, ObjectContactModel] = {}
+
+    def update(self, reading: TaxelReading, joint_positions: np.ndarray, joint_velocities: np.ndarray) -> EnvironmentUpdate:
+        """One reading with the joint state at its stamp; stale readings only feed the pair builder's
+        bookkeeping (it rejects them)."""
+        self.counters.readings += 1
+        points = surface_points(reading.positions, reading.normals, reading.proximity, self.params.table_height,
+                                valid=(reading.status & STATUS_VALID) != 0)
+        self.counters.surface_points += len(points.points)
+        tracks = self.tracker.update(reading.stamp, points.points)
+        pair = self.pairs.update(reading, joint_positions, joint_velocities)
+        if pair is None:
+            return EnvironmentUpdate(tracks)
+        self.counters.pairs += 1
+        track = nearest_object(tracks, pair.point, self.params.assign_distance)
+        if track is None:
+            self.counters.unassigned_pairs += 1
+            return EnvironmentUpdate(tracks)
+        model = self.models.get(track.id)
+        if model is None:
+            model = self.models[track.id] = ObjectContactModel(
+                track.id, RecursiveEstimator(self.params.forgetting, self.params.confidence))
+        before = model.label
+        model.add(pair, self.params.classifier)
+        if model.label != before:
+            self.tracker.set_status(track.id, TRACK_STATUS[model.label])
+            tracks = self.tracker.tracks()
+        return EnvironmentUpdate(tracks, model)

@@ -1,0 +1,169 @@
+"""Environment understanding node: skin taxels + joint states → objects and their contact models (paper III-A).
+
+Subscribes /skin/taxels (imp_msgs/TaxelArray, from the driver bridge) and /joint_states; each reading
+goes, with the joint state interpolated at its sensed stamp, through ``EnvironmentModel``
+(imp_ros/core/understanding/environment.py). Publishes at ``publish_rate`` (steady clock):
+
+    /understanding/objects         imp_msgs/ObjectList: id, centre, radius, class, last seen, hits
+    /understanding/contact_models  imp_msgs/ContactModels: θ = [K, D, C], covariance, J1, σ, class, pairs
+    /understanding/markers         visualization_msgs/MarkerArray: a cylinder per object, coloured by class
+    /diagnostics                   counters and the cost per reading (median, p99)
+
+Readings whose arrays disagree, or with no joint state at their stamp, are dropped and counted; so are
+the readings it never saw because it fell behind (gaps in the frames' sequence numbers).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from imp_msgs.msg import ContactModels, ObjectList, TaxelArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker, MarkerArray
+
+from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.robot_config import load_robot_config
+from imp_ros.core.skin.joint_state_history import JointStateHistory
+from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
+from imp_ros.core.skin.taxel_stream import joint_index
+from imp_ros.core.understanding.classification import ClassifierParams
+from imp_ros.core.understanding.environment import EnvironmentModel, EnvironmentParams
+from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg
+from imp_ros.nodes.params import Param, ParameterError, declare_parameters
+from imp_ros.nodes.runner import run_node
+from imp_ros.nodes.skin_messages import from_msg
+from imp_ros.nodes.timing import CycleTimer
+
+PARAMS = [
+    Param("table_height", 0.0, "table-top height [m]", -1.0, 2.0),
+    Param("layout", "", "skin layout file ('' = config/skin/layout.yaml)"),
+    Param("assign_distance", 0.02, "a contact this close to an object's outline is on it [m]", 0.001, 0.2),
+    Param("forgetting", 1.0, "forgetting factor λ of the recursive least squares", 0.9, 1.0),
+    Param("confidence_threshold", 0.8, "an object is classified once its confidence σ reaches this", 0.0, 1.0),
+    Param("publish_rate", 10.0, "rate of the object list, contact models and markers [Hz]", 0.5, 100.0),
+    Param("max_extrapolation", 0.005, "longest hold of the newest joint state past its stamp [s]", 0.0, 0.1),
+]
+CLASS_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2)}
+OBJECT_CLASS = {"unknown": ObjectList.UNKNOWN, "operable": ObjectList.OPERABLE, "inoperable": ObjectList.INOPERABLE}
+MARKER_HEIGHT = 0.1  # m, drawn height of an object's cylinder
+
+
+class UnderstandingNode(Node):
+    """Converts messages, keeps the joint-state history, and calls ``EnvironmentModel.update`` per reading."""
+
+    def __init__(self) -> None:
+        super().__init__("understanding")
+        p = declare_parameters(self, PARAMS)
+        self.p = p
+        try:
+            layout = load_layout(p["layout"] or default_layout_path())
+        except LayoutError as error:
+            raise ParameterError(f"parameter 'layout': {error}") from None
+        robot = RobotModel(load_robot_config().tool)
+        self.joint_names = tuple(robot.joint_names)
+        params = EnvironmentParams(table_height=p["table_height"], assign_distance=p["assign_distance"],
+                                   forgetting=p["forgetting"],
+                                   classifier=ClassifierParams(confidence_threshold=p["confidence_threshold"]))
+        self.model = EnvironmentModel(robot, layout, params)
+        self.positions = JointStateHistory(1024, p["max_extrapolation"])
+        self.velocities = JointStateHistory(1024, p["max_extrapolation"])
+        self.timer = CycleTimer()
+        self.dropped = {"malformed": 0, "no_joint_state": 0, "bad_joint_states": 0, "missed_readings": 0}
+        self.last_sequence: int | None = None
+        self.last_stamp = 0.0
+        self.objects_pub = self.create_publisher(ObjectList, "/understanding/objects", 10)
+        self.models_pub = self.create_publisher(ContactModels, "/understanding/contact_models", 10)
+        self.markers_pub = self.create_publisher(MarkerArray, "/understanding/markers", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "/joint_states", self.on_joint_state, 10)
+        self.create_subscription(TaxelArray, "/skin/taxels", self.on_taxels, 10)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0 / p["publish_rate"], self.publish_state, clock=steady)
+        self.create_timer(1.0, self.publish_diagnostics, clock=steady)
+
+    def on_joint_state(self, msg: JointState) -> None:
+        """Joint positions and velocities, in the robot's order, for the readings' stamps."""
+        index = joint_index(msg.name, self.joint_names)
+        q, v = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
+        if index is None or q.shape != (len(msg.name),) or v.shape != q.shape:
+            self.dropped["bad_joint_states"] += 1
+            return
+        stamp = to_seconds(msg.header.stamp)
+        if not (self.positions.add(stamp, q[index]) and self.velocities.add(stamp, v[index])):
+            self.dropped["bad_joint_states"] += 1
+
+    def on_taxels(self, msg: TaxelArray) -> None:
+        """One reading through the environment model."""
+        reading = from_msg(msg)
+        if reading is None:
+            self.dropped["malformed"] += 1
+            return
+        if not reading.stale:
+            if self.last_sequence is not None and reading.sequence > self.last_sequence + 1:
+                self.dropped["missed_readings"] += reading.sequence - self.last_sequence - 1  # queue overflowed
+            self.last_sequence = reading.sequence
+        q, v = self.positions.at(reading.stamp), self.velocities.at(reading.stamp)
+        if q is None or v is None:
+            self.dropped["no_joint_state"] += 1
+            return
+        with self.timer:
+            self.model.update(reading, q, v)
+        self.last_stamp = max(self.last_stamp, reading.stamp)
+
+    def publish_state(self) -> None:
+        """Object list, contact models and markers."""
+        stamp = to_time_msg(self.last_stamp)
+        tracks = self.model.tracker.tracks()
+        objects = ObjectList(ids=[t.id for t in tracks], x=[float(t.centre[0]) for t in tracks],
+                             y=[float(t.centre[1]) for t in tracks], radius=[float(t.radius) for t in tracks],
+                             classes=bytes(OBJECT_CLASS[t.status] for t in tracks),
+                             last_seen=[float(t.last_seen) for t in tracks], hits=[int(t.points) for t in tracks])
+        objects.header.stamp, objects.header.frame_id = stamp, "world"
+        self.objects_pub.publish(objects)
+        models = [m for m in self.model.models.values() if m.estimate is not None]
+        contact = ContactModels(
+            object_ids=[m.object_id for m in models],
+            stiffness=[float(m.estimate.theta[0]) for m in models],
+            damping=[float(m.estimate.theta[1]) for m in models],
+            constant_force=[float(m.estimate.theta[2]) for m in models],
+            covariance=[float(c) for m in models for c in m.estimate.covariance.ravel()],
+            criterion=[float(m.estimate.criterion) for m in models],
+            confidence=[float(m.estimate.confidence) for m in models],
+            classes=[m.label for m in models], pairs=[int(m.estimate.pairs) for m in models])
+        contact.header.stamp, contact.header.frame_id = stamp, "world"
+        self.models_pub.publish(contact)
+        self.markers_pub.publish(MarkerArray(markers=[self._marker(t, stamp) for t in tracks]))
+
+    def _marker(self, track, stamp) -> Marker:
+        marker = Marker(ns="objects", id=int(track.id), type=Marker.CYLINDER, action=Marker.ADD)
+        marker.header.stamp, marker.header.frame_id = stamp, "world"
+        marker.pose.position.x, marker.pose.position.y = float(track.centre[0]), float(track.centre[1])
+        marker.pose.position.z = self.p["table_height"] + MARKER_HEIGHT / 2.0
+        marker.pose.orientation.w = 1.0
+        marker.scale.x = marker.scale.y = 2.0 * float(track.radius)
+        marker.scale.z = MARKER_HEIGHT
+        marker.color.r, marker.color.g, marker.color.b = CLASS_COLOURS[track.status]
+        marker.color.a = 0.8
+        return marker
+
+    def publish_diagnostics(self) -> None:
+        """Counters and cost."""
+        c = self.model.counters
+        values = {"readings": c.readings, "surface_points": c.surface_points, "pairs": c.pairs,
+                  "unassigned_pairs": c.unassigned_pairs, "objects": len(self.model.tracker.tracks()),
+                  "models": len(self.model.models), **self.dropped,
+                  **{f"pairs_rejected_{k}": v for k, v in self.model.pairs.counters.rejected.items()},
+                  **self.timer.summary()}
+        self.diag_pub.publish(diagnostics(to_time_msg(self.last_stamp), "understanding", DiagnosticStatus.OK,
+                                          "understanding", values))
+
+
+def main() -> None:
+    """Entry point of ``imp_understanding``."""
+    run_node("understanding", UnderstandingNode)
+
+
+if __name__ == "__main__":
+    main()
