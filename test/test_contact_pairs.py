@@ -22,13 +22,14 @@ SIDES = np.array([[math.cos(HALF), math.sin(HALF), 0.0], [math.cos(HALF), -math.
 PARAMS = PairParams(confirm_readings=3, max_gap=2)
 
 
-def reading(stamp: float, positions, normals=SIDES, forces=(1.5, 1.5), stale: bool = False) -> TaxelReading:
+def reading(stamp: float, positions, normals=SIDES, forces=(1.5, 1.5), stale: bool = False,
+            rows: np.ndarray | None = None) -> TaxelReading:
     """A reading of len(forces) tool taxels (world positions [m], normals, forces [N]) and one untouched taxel."""
     positions = np.vstack([np.asarray(positions, dtype=float).reshape(-1, 3), [[0.3, 0.3, 0.3]]])
     normals = np.vstack([np.asarray(normals, dtype=float).reshape(-1, 3), [[0.0, 1.0, 0.0]]])
     forces = np.append(np.asarray(forces, dtype=float), 0.0)
     status = np.where(forces > 0.2, STATUS_VALID | STATUS_CONTACT, STATUS_VALID).astype(np.uint8)
-    rows = TOOL[: forces.size]
+    rows = TOOL[: forces.size] if rows is None else np.append(rows, TOOL[-1])
     return TaxelReading(stamp, 0, LAYOUT.ids[rows], positions, normals, np.full(forces.size, np.inf), forces, status,
                         stale)
 
@@ -42,20 +43,55 @@ def no_contact(stamp: float) -> TaxelReading:
     return reading(stamp, side_contact(0.4), forces=(0.0, 0.0))
 
 
+class Arm:
+    """Readings of two side taxels of the probe placed by the kinematics, along a joint trajectory."""
+
+    ROWS = TOOL[[7, 8]]  # 22.5° apart
+    STEP = 0.002 * np.array([1.0, -0.5, 0.5, 0.3, 0.2, -0.4])  # rad per reading
+
+    def __init__(self, robot, config) -> None:
+        self.kinematics = TaxelKinematics(LAYOUT, robot)
+        self.home = home_joint_positions(robot, config, 0.0)
+
+    def q(self, k: int) -> np.ndarray:
+        return self.home + k * self.STEP
+
+    def reading(self, stamp: float, q: np.ndarray, forces=(1.5, 1.5)) -> TaxelReading:
+        positions, normals = self.kinematics.world_taxels(q)
+        return reading(stamp, positions[self.ROWS], normals[self.ROWS], forces, rows=self.ROWS)
+
+    def centroid(self, q: np.ndarray, forces=(1.5, 1.5)) -> np.ndarray:
+        return np.average(self.kinematics.world_taxels(q)[0][self.ROWS], axis=0, weights=forces)
+
+
 @pytest.fixture
 def builder(robot) -> ContactPairBuilder:
     return ContactPairBuilder(robot, LAYOUT, table_height=0.0, params=PARAMS)
 
 
-def test_displacement_is_the_contact_points_travel_along_the_push_direction_since_contact_began(builder):
-    pairs = [builder.update(reading(0.005 * k, side_contact(0.45 + 0.001 * k)), Q, Q) for k in range(8)]
+@pytest.fixture
+def arm(robot, config) -> Arm:
+    return Arm(robot, config)
+
+
+def test_displacement_is_the_travel_along_n_of_the_arm_point_where_the_contact_began(builder, arm):
+    pairs = [builder.update(arm.reading(0.005 * k, arm.q(k)), arm.q(k), Q) for k in range(8)]
     assert pairs[0] is None and pairs[1] is None and pairs[2] is not None
     made = pairs[2:]
-    np.testing.assert_allclose([p.displacement for p in made], 0.001 * np.arange(2, 8), atol=1e-12)
-    np.testing.assert_allclose([p.direction for p in made], [[1.0, 0.0]] * 6, atol=1e-12)
-    np.testing.assert_allclose(made[-1].point, [0.457, 0.0], atol=1e-12)
-    np.testing.assert_allclose([p.force for p in made], 3.0 * math.cos(HALF), rtol=1e-12)
+    n = made[0].direction
+    expected = [(arm.centroid(arm.q(k)) - arm.centroid(arm.q(0)))[:2] @ n for k in range(2, 8)]
+    np.testing.assert_allclose([p.displacement for p in made], expected, atol=1e-9)
+    assert abs(made[-1].displacement) > 0.001
+    np.testing.assert_allclose(made[-1].point, arm.centroid(arm.q(7))[:2], atol=1e-12)
     assert builder.counters.pairs == 6 and builder.counters.rejected["unconfirmed"] == 2
+
+
+def test_the_force_moving_to_a_neighbouring_taxel_does_not_move_the_contact_point(builder, arm):
+    q = arm.q(0)
+    pairs = [builder.update(arm.reading(0.005 * k, q, forces), q, Q)
+             for k, forces in enumerate([(2.0, 0.0)] * 3 + [(1.0, 1.0), (0.0, 2.0)])]
+    assert [p.displacement for p in pairs[2:]] == pytest.approx([0.0] * 3, abs=1e-12)
+    assert np.linalg.norm(pairs[-1].point - pairs[2].point) > 0.005, "the taxel centroid did jump"
 
 
 def test_force_is_the_taxel_forces_along_the_force_weighted_push_direction(builder):
@@ -68,29 +104,20 @@ def test_force_is_the_taxel_forces_along_the_force_weighted_push_direction(build
     np.testing.assert_allclose(pair.point, [0.45, 0.003 * (3 - 1) / 4], atol=1e-12)
 
 
-def test_velocity_is_the_arm_points_velocity_from_joint_velocities_not_from_differenced_positions(robot, config):
+def test_velocity_is_the_arm_points_velocity_from_joint_velocities_not_from_differenced_positions(robot, arm):
     builder = ContactPairBuilder(robot, LAYOUT, 0.0, PARAMS)
-    kinematics = TaxelKinematics(LAYOUT, robot)
-    q = home_joint_positions(robot, config, 0.0)
-    qdot = np.array([0.3, -0.2, 0.4, 0.5, -0.3, 0.6])
-    rows = TOOL[[7, 8]]  # two side taxels of the probe, 22.5° apart
-    forces = (2.0, 1.0)
-
-    def centroid(joints: np.ndarray) -> np.ndarray:
-        return np.average(kinematics.world_taxels(joints)[0][rows], axis=0, weights=forces)
-
-    positions, normals = (a[rows] for a in kinematics.world_taxels(q))
+    q, qdot, forces = arm.q(0), np.array([0.3, -0.2, 0.4, 0.5, -0.3, 0.6]), (2.0, 1.0)
     for k in range(3):
-        pair = builder.update(reading(0.005 * k, positions, normals, forces), q, qdot)
+        pair = builder.update(arm.reading(0.005 * k, q, forces), q, qdot)
     eps = 1e-6
-    expected = (centroid(q + eps * qdot) - centroid(q - eps * qdot)) / (2 * eps)
+    expected = (arm.centroid(q + eps * qdot, forces) - arm.centroid(q - eps * qdot, forces)) / (2 * eps)
     assert pair.velocity == pytest.approx(expected[:2] @ pair.direction, rel=1e-5, abs=1e-9)
     assert abs(pair.velocity) > 0.05
 
-    still = ContactPairBuilder(robot, LAYOUT, 0.0, PARAMS)  # the contact point moves, the joints report q̇ = 0
-    pairs = [still.update(reading(0.005 * k, side_contact(0.45 + 0.002 * k)), q, np.zeros(6)) for k in range(5)]
+    still = ContactPairBuilder(robot, LAYOUT, 0.0, PARAMS)  # the arm moves, the joints report q̇ = 0
+    pairs = [still.update(arm.reading(0.005 * k, arm.q(k)), arm.q(k), np.zeros(6)) for k in range(5)]
     assert [p.velocity for p in pairs[2:]] == [0.0, 0.0, 0.0]
-    assert pairs[-1].displacement == pytest.approx(0.008)
+    assert abs(pairs[-1].displacement) > 0.001
 
 
 def test_a_contact_shorter_than_the_confirmation_makes_no_pair_and_counts_a_flicker(builder):
@@ -105,20 +132,23 @@ def test_a_contact_shorter_than_the_confirmation_makes_no_pair_and_counts_a_flic
     assert builder.counters.rejected["unconfirmed"] == 6 and builder.counters.no_contact == 4
 
 
-def test_a_short_gap_keeps_the_episode_and_a_long_one_restarts_the_displacement(builder):
+def test_a_short_gap_keeps_the_episode_and_a_long_one_restarts_the_displacement(builder, arm):
     stamp = iter(0.005 * k for k in range(1, 100))
     for _ in range(3):
-        builder.update(reading(next(stamp), side_contact(0.45)), Q, Q)
+        first = builder.update(arm.reading(next(stamp), arm.q(0)), arm.q(0), Q)
     for _ in range(PARAMS.max_gap):
-        builder.update(no_contact(next(stamp)), Q, Q)
-    pair = builder.update(reading(next(stamp), side_contact(0.452)), Q, Q)
-    assert pair.displacement == pytest.approx(0.002) and pair.episode == 1 and builder.in_contact
+        builder.update(no_contact(next(stamp)), arm.q(0), Q)
+    pair = builder.update(arm.reading(next(stamp), arm.q(3)), arm.q(3), Q)
+    n = first.direction
+    travel = (arm.centroid(arm.q(3)) - arm.centroid(arm.q(0)))[:2] @ n
+    assert pair.displacement == pytest.approx(travel, abs=1e-9) and pair.episode == 1 and builder.in_contact
     for _ in range(PARAMS.max_gap + 1):
-        builder.update(no_contact(next(stamp)), Q, Q)
+        builder.update(no_contact(next(stamp)), arm.q(3), Q)
     assert not builder.in_contact
-    again = [builder.update(reading(next(stamp), side_contact(0.46 + 0.001 * k)), Q, Q) for k in range(3)]
-    assert again[:2] == [None, None]
-    assert again[2].episode == 2 and again[2].displacement == pytest.approx(0.002)
+    again = [builder.update(arm.reading(next(stamp), arm.q(k)), arm.q(k), Q) for k in (3, 3, 3, 5)]
+    assert again[:2] == [None, None] and again[2].displacement == pytest.approx(0.0, abs=1e-12)
+    travel = (arm.centroid(arm.q(5)) - arm.centroid(arm.q(3)))[:2] @ again[2].direction
+    assert again[3].episode == 2 and again[3].displacement == pytest.approx(travel, abs=1e-9)
     assert builder.counters.episodes == 2 and builder.counters.flickers == 0
 
 
@@ -139,7 +169,7 @@ def test_non_finite_values_are_rejected_and_counted_not_folded_into_a_pair(build
     assert builder.update(reading(stamp, positions, normals, forces), q, qdot) is None
     assert builder.last_rejection == "nonfinite" and builder.counters.rejected["nonfinite"] == 1
     pair = builder.update(reading(0.02, side_contact(0.452)), Q, Q)
-    assert pair is not None and pair.displacement == pytest.approx(0.002) and builder.counters.pairs == 2
+    assert pair is not None and math.isfinite(pair.displacement) and builder.counters.pairs == 2
 
 
 def test_an_invalid_taxel_far_from_the_contact_does_not_block_its_pairs(builder):

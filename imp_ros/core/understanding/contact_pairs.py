@@ -3,7 +3,8 @@
 Paper symbols and their names here (one scalar per pair, along the push direction n):
     ψ(t) = [Δx_m, ẋ_m, F_m]ᵀ  (eq. 5)   ContactPair(displacement, velocity, force)
     p_m   contact point (eq. 6)          ``point``: force-weighted centroid of the contact taxels [m]
-    Δx_m  (eq. 6)                        displacement = (p_m(t) − p_m(t₀))·n [m], t₀ the episode's first reading
+    Δx_m  (eq. 6)                        displacement = (p_m(t) − p_m(t₀))·n [m], t₀ the episode's first
+                                         reading, p_m(t) the arm's material point that was at p_m(t₀)
     ẋ_m = J(q) q̇  (eq. 7)                velocity = (J_c(q) q̇)·n [m/s], J_c the Jacobian at p_m of the link
                                          of the most-loaded contact taxel (LOCAL_WORLD_ALIGNED):
                                          v_link + ω × (p_m − o_link), the velocity of the arm's material point
@@ -15,6 +16,11 @@ Readings of the paper that are ours:
 - Eq. 6 writes Δx_{m,t} = p_{m,t} − p_{m,t−1}, a step; the text after it collects Δx_m(0:t) "from the
   beginning of contact". A spring force needs the displacement since the contact began, so Δx is
   measured from the episode's first reading t₀.
+- The skin locates the contact point when the contact begins (the force-weighted centroid of the
+  contact taxels, on the link of the most-loaded one); from then on p_m(t) is that material point of
+  the link, placed by the link's kinematics at q(t) (eq. 6's ᵂp = ᵂ_J T · ᴶp with ᴶp fixed). The
+  taxel centroid itself jumps by a taxel pitch when the force moves to a neighbouring taxel: on the
+  probe, up to 1.5 mm along n, which made C = 1.7 N and K 12 % low for one benchmark object.
 - The pairs are scalar, along n: the unit table-plane direction in which the arm presses into the
   object, the force-weighted mean outward normal of the contact taxels over the confirming readings,
   fixed for the episode (−n is the direction of the force the object exerts on the arm). F is then
@@ -95,9 +101,12 @@ class PairCounters:
 
 @dataclass
 class _Episode:
-    """One contact: its first point, the normals summed while confirming, the run and gap lengths."""
+    """One contact: its first point (world and link frame), the normals summed while confirming, the run
+    and gap lengths."""
 
-    origin: np.ndarray  # (2,) m, p_m(t₀)
+    origin: np.ndarray  # (3,) m, p_m(t₀) in the world frame
+    frame: int  # the contact link's frame id
+    local: np.ndarray  # (3,) m, p_m(t₀) in that link's frame
     normal_sum: np.ndarray  # (2,) force-weighted horizontal normals of the confirming readings
     readings: int = 1
     gap: int = 0
@@ -120,14 +129,16 @@ def is_ambiguous(positions: np.ndarray, normals: np.ndarray, separation: float, 
     return bool(spread > separation or (directions @ directions.T).min() < math.cos(max_angle))
 
 
-def point_velocity(robot: RobotModel, data: pin.Data, frame: int, q: np.ndarray, v: np.ndarray,
-                   point: np.ndarray) -> np.ndarray:
-    """Linear velocity [m/s] (3,) of the arm's material point at ``point`` [m] on link frame ``frame``:
-    J_c(q) q̇ = v_o + ω × (p − o), the frame's twist (LOCAL_WORLD_ALIGNED) at q [rad], q̇ [rad/s]."""
+def material_point_motion(robot: RobotModel, data: pin.Data, frame: int, q: np.ndarray, v: np.ndarray,
+                          local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World position [m] and linear velocity [m/s] (3,) each of the point ``local`` [m] of link frame
+    ``frame`` at q [rad], q̇ [rad/s]: p = R ᴶp + o and J_c(q) q̇ = v_o + ω × (p − o), the frame's twist
+    (LOCAL_WORLD_ALIGNED)."""
     pin.forwardKinematics(robot.model, data, q, v)
-    origin = pin.updateFramePlacement(robot.model, data, frame).translation
+    placement = pin.updateFramePlacement(robot.model, data, frame)
+    point = placement.rotation @ local + placement.translation
     twist = pin.getFrameVelocity(robot.model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-    return twist.linear + np.cross(twist.angular, point - origin)
+    return point, twist.linear + np.cross(twist.angular, point - placement.translation)
 
 
 class ContactPairBuilder:
@@ -166,20 +177,20 @@ class ContactPairBuilder:
             self.counters.no_contact += 1
             self._miss()
             return None
+        q = np.asarray(joint_positions, dtype=float)
+        v = np.asarray(joint_velocities, dtype=float)
         weights = contact.force / contact.force.sum()
         centroid = weights @ contact.positions
-        episode = self._continue(centroid[:2], weights @ horizontal_unit(contact.normals))
+        episode = self._continue(contact, centroid, weights @ horizontal_unit(contact.normals), q)
         if episode.direction is None:
             self.counters.rejected["unconfirmed"] += 1
             self.last_rejection = "unconfirmed"
             return None
         n = episode.direction
-        frame = self._frame_of_id[int(contact.ids[np.argmax(contact.force)])]
-        velocity = point_velocity(self.robot, self._data, frame, np.asarray(joint_positions, dtype=float),
-                                  np.asarray(joint_velocities, dtype=float), centroid)
+        point, velocity = material_point_motion(self.robot, self._data, episode.frame, q, v, episode.local)
         force = float(contact.force @ (horizontal_unit(contact.normals) @ n))
         self.counters.pairs += 1
-        return ContactPair(reading.stamp, float((centroid[:2] - episode.origin) @ n), float(velocity[:2] @ n),
+        return ContactPair(reading.stamp, float((point - episode.origin)[:2] @ n), float(velocity[:2] @ n),
                            force, centroid[:2].copy(), n.copy(), self.counters.episodes)
 
     def _rejection(self, reading: TaxelReading, contact: TaxelReading, q: np.ndarray, v: np.ndarray) -> str | None:
@@ -213,12 +224,18 @@ class ContactPairBuilder:
         distance = np.linalg.norm(planar[:, None, :] - contact_positions[None, :, :2], axis=2)
         return bool(np.any(~np.isfinite(distance)) or distance.min() <= self.params.cluster_separation)
 
-    def _continue(self, point: np.ndarray, normal: np.ndarray) -> _Episode:
-        """The episode this contact reading belongs to (a new one if none), advanced by it."""
+    def _continue(self, contact: TaxelReading, centroid: np.ndarray, normal: np.ndarray, q: np.ndarray) -> _Episode:
+        """The episode this contact reading (its taxels, centroid [m], mean horizontal normal) at joint
+        positions q [rad] belongs to (a new one if none, its point fixed on the link), advanced by it."""
         episode = self._episode
         if episode is None:
             self.counters.episodes += 1
-            self._episode = episode = _Episode(origin=point.copy(), normal_sum=normal.copy())
+            frame = self._frame_of_id[int(contact.ids[np.argmax(contact.force)])]
+            pin.framesForwardKinematics(self.robot.model, self._data, q)
+            placement = self._data.oMf[frame]
+            local = placement.rotation.T @ (centroid - placement.translation)
+            self._episode = episode = _Episode(origin=centroid.copy(), frame=frame, local=local,
+                                               normal_sum=normal.copy())
         elif episode.direction is None:
             episode.readings += 1
             episode.normal_sum += normal
