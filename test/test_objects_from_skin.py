@@ -167,3 +167,32 @@ def test_two_cylinders_a_few_cm_apart_are_two_objects(gap):
         (track,) = (t for t in tracks if np.hypot(t.centre[0] - obj.x, t.centre[1] - obj.y) < 0.02)
         assert np.hypot(track.centre[0] - obj.x, track.centre[1] - obj.y) < 0.01, (obj, track)
         assert abs(track.radius - obj.radius) < 0.01, (obj, track)
+
+
+def test_a_cylinder_pushed_by_the_probe_is_followed_under_one_id():
+    spec = parse_scenario({"objects": [dict(name="pushed", kind="movable", x=0.55, y=0.0, radius=0.05, height=0.15,
+                                            mass=0.3)], "targets": [[0.4, 0.0]]}, CONFIG.reach, "push")
+    world = SimWorld(spec, CONFIG.tool, home_joint_positions(ROBOT, CONFIG, 0.0))
+    skin = SimulatedSkin(world, LAYOUT, CALIBRATION, SkinNoise(), seed=1)
+    tracker, ids, errors = ObjectTracker(), set(), []
+    q = home_joint_positions(ROBOT, CONFIG, 0.0)
+    try:
+        for x in np.arange(0.40, 0.56, 0.001):  # contact at x = 0.48, then an 8 cm push
+            q = solve_tool_down(ROBOT, np.array([x, 0.0, CONFIG.tool_height]), 0.0, q)
+            world.reset_robot(q)
+            world.engage_brakes()
+            world.step(20)
+            proximity, _ = skin.readings()
+            positions, normals = skin.world_taxels()
+            tracks = tracker.update(world.time, surface_points(positions, normals, proximity, 0.0).points)
+            ids.update(t.id for t in tracks)
+            truth = world.object_states().positions[0, :2]
+            errors.append([np.linalg.norm(t.centre - truth) for t in tracks])
+    finally:
+        world.close()
+    assert np.linalg.norm(truth - [0.55, 0.0]) > 0.05, "the probe pushed it"
+    assert len(ids) == 1 and tracker.counters.moves > 0
+    seen = [e for e in errors if e]
+    assert all(len(e) == 1 for e in seen) and len(seen) > 0.9 * len(errors)
+    assert max(e[0] for e in seen[-60:]) < 0.01, "followed during the push, within 1 cm"
+    assert abs(tracks[0].radius - 0.05) < 0.015

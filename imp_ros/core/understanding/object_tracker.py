@@ -9,25 +9,34 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
 (``proximity_points.surface_points``):
 
 1. association: a point belongs to the track whose circle it is nearest to, if
-   |‖p − c_i‖ − r_i| < ``gate``; a point deeper inside a disc than the gate is dropped (an object's
-   top, noise; objects do not overlap), counted in ``inside``; the rest are unexplained.
+   |‖p − c_i‖ − r_i| < ``gate``, else to the disc it lies in (objects do not overlap: an object
+   pushed away from the arm has its near face move into its old disc); the rest are unexplained.
 2. refit: a track that got points appends them to its memory (the newest ``memory_points``) and,
    once ``refit_points`` new ones have come, refits its circle (``circle_fit.fit_circle``, from its
-   last circle) with weights w_j = exp(−(t − t_j)/τ), τ = ``memory_decay`` [s]; an object no longer
-   seen keeps its last circle. Motion (``moved``): when the new points' median residual differs by
-   more than ``motion_threshold`` [m] from that of the older points at the same bearings (the same
-   face seen again, elsewhere), the object was pushed and only the points of the last
-   ``motion_window`` [s] are kept; new points at bearings not seen before only extend the outline.
-   New points that are not inliers of the refit go to the unexplained points (a point of a
-   neighbour that fell within the gate).
+   last circle; a fresh consensus if that fails) with weights w_j = exp(−(t − t_j)/τ) / n_j,
+   τ = ``memory_decay`` [s], n_j the memory points in p_j's square of side ``spot`` (``spread``:
+   the same spot seen again and again is one measurement, its systematic error does not average
+   out; without this a short arc seen for long would outweigh the radius prior). An object no
+   longer seen keeps its last circle.
+   Motion: when the outline is known (radius_std ≤ ``known_radius`` [m], or held) and the new
+   points' outline lies more than ``motion_threshold`` [m] off the older points' at the same
+   bearings (``outline_shift``: the same face seen again, elsewhere) and a
+   circle of the radius held from before (± ``held_radius``: pushing does not change its size)
+   explains ≥ ``moved_support`` of them, the object moved: its memory restarts from the new points
+   and that circle, and the radius stays held until an outline of ``release_span`` [rad] is seen
+   again (a pushed object shows the arm a short arc at the contact). New points at bearings not
+   seen before only extend the outline.
+   New points that are not inliers of the refit are unexplained again (a neighbour's point that
+   fell within the gate); those deeper inside a disc than the gate (its top, noise) are dropped,
+   counted in ``inside``.
 3. discovery: unexplained points are kept ``pending_time`` [s]; once ``min_points`` new ones have
    come, the clusters (``clusters``: gap ``cluster_gap`` [m]) that received any are fitted (on
    their newest ``discovery_points``: a surface that is not a circle, a wall, costs no more), and a
-   circle whose inliers number ≥ ``min_points``, two or more from each of ≥ ``min_readings``
-   readings, becomes a new track (a flickering taxel, stray points, a lone reading never do; the
-   probe's four side rings see an object's face with several taxels at once). Its inliers leave the pending points,
-   the rest stay: two objects close together that fell into one cluster come out one after the
-   other, as two circles.
+   circle whose radius is inside the prior's bounds (not on one: ``on_bound``) and whose inliers
+   number ≥ ``min_points``, two or more from each of ≥ ``min_readings`` readings, becomes a new track (a flickering taxel, stray points, a lone reading never do; the
+   probe's four side rings see an object's face with several taxels at once). Its inliers leave
+   the pending points, the rest stay: two objects close together that fell into one cluster come
+   out one after the other, as two circles.
 4. merge: two tracks one of whose circles contains the other's centre are one object seen twice
    (objects do not overlap); the older id stays.
 
@@ -45,7 +54,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from imp_ros.core.understanding.circle_fit import CircleFit, FitParams, fit_circle
+from imp_ros.core.understanding.circle_fit import CircleFit, FitParams, RadiusPrior, fit_circle
 
 STATUSES = ("unknown", "operable", "inoperable")
 
@@ -74,13 +83,15 @@ class TrackerParams:
     refit_points: int = 20  # a track is refitted once it has this many new points
     spot: float = 0.003  # m, points in one square of this side weigh as one
     motion_threshold: float = 0.0015  # m, shift of the outline that means the object moved
+    known_radius: float = 0.003  # m, radius_std under which the outline is known well enough to see it move
     held_radius: float = 0.002  # m, spread of the radius prior while it moves (its size does not change)
     moved_support: float = 0.8  # share of the fresh points a moved circle must explain
+    release_span: float = np.pi / 2  # rad of outline that frees a held radius
     fit: FitParams = FitParams()
 
     def __post_init__(self) -> None:
         for name in ("gate", "cluster_gap", "pending_time", "memory_decay", "spot", "motion_threshold",
-                     "held_radius", "moved_support"):
+                     "known_radius", "held_radius", "moved_support", "release_span"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise TrackerError(f"{name}: expected a finite value > 0, got {getattr(self, name)!r}")
         for name in ("min_points", "min_readings", "pending_points", "discovery_points", "memory_points",
@@ -133,7 +144,8 @@ class _TrackState:
     readings: int = 1
     status: str = "unknown"
     unfitted: int = 0  # newest points not yet in a fit
-    size: float = np.nan  # m, the radius fitted before it last moved (held while it moves)
+    size: float = np.nan  # m, the radius fitted before it last moved
+    holding: bool = False  # the radius is held at ``size`` (it moved, no wide arc seen since)
 
     def __post_init__(self) -> None:
         self.size = self.fit.radius
@@ -269,14 +281,17 @@ class ObjectTracker:
         fresh = np.arange(len(track.points)) >= len(track.points) - track.unfitted
         weights = np.exp((track.stamps - stamp) / self.params.memory_decay) * spread(track.points, self.params.spot)
         fit = self._moved_fit(track, fresh, weights)
-        if fit is not None:  # pushed: the fresh points alone
+        if fit is not None:  # pushed: the fresh points alone, the radius held until a wide arc is seen
             track.points, track.stamps, fresh = track.points[fresh], track.stamps[fresh], fresh[fresh]
+            track.holding = True
             self.counters.moves += 1
         else:
-            fit = fit_circle(track.points, weights, self.params.fit, start=(track.fit.centre, track.fit.radius))
+            params = self._held(track.size) if track.holding else self.params.fit
+            fit = fit_circle(track.points, weights, params, start=(track.fit.centre, track.fit.radius))
             if fit is None:  # the last circle was poor: a fresh consensus
-                fit = fit_circle(track.points, weights, self.params.fit)
-            track.size = track.fit.radius if fit is None else fit.radius
+                fit = fit_circle(track.points, weights, params)
+            if fit is not None and (not track.holding or fit.arc_span >= self.params.release_span):
+                track.size, track.holding = fit.radius, False
         if fit is None:
             return np.empty((0, 2))
         rejected = fresh & ~fit.inliers
@@ -286,10 +301,13 @@ class ObjectTracker:
         return evicted
 
     def _moved_fit(self, track: _TrackState, fresh: np.ndarray, weights: np.ndarray) -> CircleFit | None:
-        """The circle of the fresh points (mask) if they show the object moved: their outline shifted
-        by more than ``motion_threshold`` from the older points' at the same bearings, and nearly all
-        of them (``moved_support``) lie on one circle of the radius it had before it moved. Points
-        scattered inside the disc (hits on its top, noise) fail the second test."""
+        """The circle of the fresh points (mask) if they show the object moved: its outline is known
+        (radius held, or fitted to ``known_radius``), the fresh points' outline shifted by more than
+        ``motion_threshold`` from the older points' at the same bearings, and nearly all of them
+        (``moved_support``) lie on one circle of the radius it had before it moved. Points scattered
+        inside the disc (hits on its top, noise) fail the last test."""
+        if not (track.holding or track.fit.radius_std <= self.params.known_radius):
+            return None  # an outline not yet known: a shift is as likely its error
         shift = outline_shift(track.points, fresh, track.fit.centre, track.fit.radius)
         if abs(shift) <= self.params.motion_threshold:
             return None
@@ -321,7 +339,8 @@ class ObjectTracker:
             if not self._supported(pending.readings[members]):
                 continue
             fit = fit_circle(pending.points[members], params=params.fit)
-            if fit is None or not self._supported(pending.readings[members[fit.inliers]]):
+            if fit is None or on_bound(fit.radius, params.fit.prior) or not self._supported(
+                    pending.readings[members[fit.inliers]]):
                 continue
             support = members[fit.inliers]
             self._tracks[self._next_id] = _TrackState(self._next_id, fit, pending.points[support],
@@ -361,11 +380,17 @@ class ObjectTracker:
         fit = fit_circle(older.points, np.exp((older.stamps - older.stamps.max()) / self.params.memory_decay),
                          self.params.fit)
         older.fit, older.unfitted = (fit if fit is not None else older.fit), 0
-        older.size = older.fit.radius
+        older.size, older.holding = older.fit.radius, False
         older.first_seen = min(older.first_seen, newer.first_seen)
         older.last_seen = max(older.last_seen, newer.last_seen)
         older.readings += newer.readings
         older.status = newer.status if older.status == "unknown" else older.status
+
+
+def on_bound(radius: float, prior: RadiusPrior) -> bool:
+    """Whether a fitted radius [m] sits on a bound of the prior: the points asked for a circle no
+    object has (the probe's own 2 cm outline traced by the contact points of a push, a wall)."""
+    return radius <= prior.minimum * (1.0 + 1e-6) or radius >= prior.maximum * (1.0 - 1e-6)
 
 
 def outline_shift(points: np.ndarray, fresh: np.ndarray, centre: np.ndarray, radius: float) -> float:
