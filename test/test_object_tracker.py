@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from imp_ros.core.understanding.object_tracker import (ObjectTracker, TrackerError, TrackerParams, UnknownTrackError,
-                                                       clusters)
+                                                       clusters, spread)
 
 NOISE = 0.0005  # m
 PERIOD = 0.01  # s between readings
@@ -182,3 +182,8 @@ def test_clusters_join_points_closer_than_the_gap_and_keep_far_groups_apart():
         labels = clusters(points, gap)
         close = np.linalg.norm(points[:, None] - points[None], axis=2) < gap
         assert np.all(labels[:, None] == labels[None, :], where=close)
+
+
+def test_points_on_one_spot_weigh_as_one():
+    points = np.array([[0.5001, 0.1001], [0.5002, 0.1002], [0.5003, 0.1001], [0.52, 0.1], [-0.3, -0.2]])
+    np.testing.assert_allclose(spread(points, 0.003), [1 / 3, 1 / 3, 1 / 3, 1.0, 1.0])

@@ -420,9 +420,11 @@ def spread(points: np.ndarray, spot: float) -> np.ndarray:
     """Weight (k,) of each point (k, 2) [m]: 1 / the number of points in its square cell of side
     ``spot`` [m]. The same spot seen again and again (an arm that moves straight at an object, one
     that stands still) is one measurement, not many: its error does not average out."""
-    _, member, counts = np.unique(np.floor(points / spot).astype(np.int64), axis=0, return_inverse=True,
+    cells = np.floor(points / spot).astype(np.int64)
+    cells -= cells.min(axis=0)
+    _, member, counts = np.unique(cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1], return_inverse=True,
                                   return_counts=True)
-    return 1.0 / counts[member.ravel()]
+    return 1.0 / counts[member]
 
 
 def clusters(points: np.ndarray, gap: float) -> np.ndarray:
