@@ -6,7 +6,7 @@ Paper symbols and their names here (one scalar per pair, along the push directio
     Δx_m  (eq. 6)                        displacement = (p_m(t) − p_m(t₀))·n [m], t₀ the episode's first
                                          reading, p_m(t) the arm's material point that was at p_m(t₀)
     ẋ_m = J(q) q̇  (eq. 7)                velocity = (J_c(q) q̇)·n [m/s], J_c the Jacobian at p_m of the link
-                                         of the most-loaded contact taxel (LOCAL_WORLD_ALIGNED):
+                                         of the contact (LOCAL_WORLD_ALIGNED):
                                          v_link + ω × (p_m − o_link), the velocity of the arm's material point
     F_m = R F_z  (eq. 8)                 force = Σ f_i n_i·n [N] over the contact taxels (taxel normals n_i
                                          already rotated to the world frame by the bridge)
@@ -25,8 +25,9 @@ Readings of the paper that are ours:
   object, the force-weighted mean outward normal of the contact taxels over the confirming readings,
   fixed for the episode (−n is the direction of the force the object exerts on the arm). F is then
   the force the arm exerts on the object along n, > 0 while pressing, so K > 0 for an elastic object.
-- ẋ comes from q̇ through the Jacobian, never from differencing positions: the regressors Δx and ẋ
-  are separate measurements, so K and D are separable (the authors' code made ẋ a fixed multiple of Δx).
+- Δx comes from the joint positions q(t), ẋ from the joint velocities q̇ through the Jacobian, never
+  from differencing positions: the regressors are separate measurements, so K and D are separable
+  (the authors' code made ẋ a fixed multiple of Δx).
 
 Bad data is rejected and counted (``PairCounters``), never folded into a pair:
 - non-finite stamp, q, q̇ or contact-taxel value, or an invalid taxel (no VALID bit, non-finite force)
