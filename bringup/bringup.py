@@ -87,16 +87,16 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
         "driver_bridge": {"transport_latency": 0.0, "udp_port": skin_port},
         RECORDER: {"output": str(bag), "use_sim_time": True},
     }
+    names = {s.name for s in specs}
     for extra in args.param:
         node, _, assignment = extra.partition(":")
         name, _, value = assignment.partition(":=")
         if not (node and name and value):
             raise SystemExit(f"--param {extra!r}: expected NODE:NAME:=VALUE")
+        if node not in names:
+            raise SystemExit(f"--param {extra!r}: node {node!r} is not in the graph {sorted(names)}")
         run.setdefault(node, {})[name] = value
-    names = {s.name for s in specs}
-    unknown = sorted(set(run) - names - {RECORDER})
-    if unknown:
-        raise SystemExit(f"--param names node(s) {unknown} not in the graph {sorted(names)}")
+    run["fake_hardware"]["wait_for_subscribers"] = len(specs) - 1  # every other node listens to /joint_states
     for spec in specs:
         spec.overrides.update(run.get(spec.name, {}))
 

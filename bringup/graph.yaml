@@ -23,9 +23,6 @@ nodes:
     module: imp_ros.nodes.driver_bridge
     params: [config/driver_bridge.yaml]
     realtime_priority: 20
-  - name: understanding
-    module: imp_ros.nodes.understanding
-    params: [config/understanding.yaml]
   - name: fake_hardware
     module: imp_ros.nodes.fake_hardware
     params: [config/fake_hardware.yaml]

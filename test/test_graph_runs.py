@@ -93,10 +93,9 @@ def test_bringup_killed_by_sigkill_leaves_a_complete_bag_and_no_node_behind(tmp_
     try:
         deadline = time.monotonic() + 60
         assert bringup.stdout is not None
-        for line in bringup.stdout:
-            if "Recording /joint_states" in line or time.monotonic() > deadline:
+        for line in bringup.stdout:  # mid-run: ~10 s of sim time recorded, whatever the machine's load
+            if "target 1/3 reached" in line or time.monotonic() > deadline:
                 break
-        time.sleep(3.0)
         bringup.send_signal(signal.SIGKILL)
         bringup.wait(10)
     finally:

@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from imp_msgs.msg import ObjectStates
 from rclpy.executors import Executor
@@ -35,7 +34,7 @@ from imp_ros.core.skin.protocol import encode_frame
 from imp_ros.drivers.tacsuit_transport import UdpSender
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
-from imp_ros.nodes.runner import run_node
+from imp_ros.nodes.runner import run_node, running
 from imp_ros.sim.skin import DeviceClock, SimulatedSkin, SkinNoise
 from imp_ros.sim.world import SimWorld
 
@@ -48,6 +47,8 @@ PARAMS = [
     Param("command_timeout", 0.05, "sim time [s] without a fresh command before the brakes engage", 0.001, 1.0),
     Param("ground_truth_rate", 100.0, "rate of /ground_truth/objects [Hz]", 1.0, 1000.0),
     Param("gui", False, "open a PyBullet window"),
+    Param("wait_for_subscribers", 0, "before time starts, wait (up to 30 s wall) until /joint_states has this "
+          "many subscribers, so that none misses the run's start (the bringup sets it)", 0, 100),
     Param("skin", True, "simulate the TacSuit skin and send its frames over UDP"),
     Param("skin_rate", 200.0, "skin frames per second [Hz]; divides physics_rate", 1.0, 1000.0),
     Param("skin_host", "127.0.0.1", "address the skin frames are sent to (the driver bridge)"),
@@ -189,7 +190,7 @@ class FakeHardware(Node):
     def wait_for_answer(self, executor: Executor) -> None:
         """Lock-step: spin until the command answering the current state arrives; re-publish on timeout."""
         deadline = time.monotonic() + self.p["lockstep_timeout"]
-        while rclpy.ok() and abs(self.answered_stamp - self.sim_time) > 1e-7:
+        while running() and abs(self.answered_stamp - self.sim_time) > 1e-7:
             executor.spin_once(timeout_sec=0.05)
             if time.monotonic() > deadline:
                 self.publish_state()
@@ -216,10 +217,21 @@ class FakeHardware(Node):
             self.skin_sender.close()
         self.world.close()
 
+    def wait_for_subscribers(self, executor: Executor, timeout: float = 30.0) -> None:
+        """Hold time at 0 until /joint_states has ``wait_for_subscribers`` subscribers (or ``timeout`` [s] wall)."""
+        deadline = time.monotonic() + timeout
+        while running() and self.state_pub.get_subscription_count() < self.p["wait_for_subscribers"]:
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f"{self.state_pub.get_subscription_count()} of "
+                                          f"{self.p['wait_for_subscribers']} subscribers after {timeout:.0f} s: starting")
+                return
+            executor.spin_once(timeout_sec=0.01)
+
     def run(self, executor: Executor) -> None:
         """Main loop: publish, wait (lock-step) or pace (real time), command, step."""
+        self.wait_for_subscribers(executor)
         start = self.wall_start = time.monotonic()
-        while rclpy.ok():
+        while running():
             self.publish_state()
             if self.p["realtime"]:
                 deadline = start + (self.index + 1) * self.state_period

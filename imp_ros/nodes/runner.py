@@ -4,18 +4,23 @@ Nodes spin on rclpy's EventsExecutor (C++): at the graph's message rates (thousa
 two cores) it costs about 2.4× less CPU per message than the SingleThreadedExecutor, which
 rebuilds its wait set on every call. Its ``spin()`` does not return on SIGINT (it busy-loops
 after the context shuts down), so every loop here is ``spin_once`` with a timeout, checking
-``rclpy.ok()``: SIGINT then arrives as KeyboardInterrupt, SIGTERM as ExternalShutdownException.
+``running()``. SIGINT and SIGTERM only set a flag (rclpy's own handlers are not installed): raised
+as KeyboardInterrupt inside a callback, the executor would log it as a FATAL callback error; the
+flag instead ends the loop between callbacks, within SPIN_TIMEOUT.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from imp_ros.core.scenario import ScenarioError
 from imp_ros.launch.processes import READY_MESSAGE
@@ -23,11 +28,17 @@ from imp_ros.nodes.params import ParameterError
 
 
 SPIN_TIMEOUT = 0.1  # s, longest wait of one spin_once: bounds the reaction to a shutdown
+_stop = threading.Event()  # set by SIGINT or SIGTERM
+
+
+def running() -> bool:
+    """Whether the node should go on: no stop signal yet and the ROS context alive."""
+    return not _stop.is_set() and rclpy.ok()
 
 
 def spin_until_shutdown(node: Node, executor: Executor) -> None:
-    """Handle callbacks until the context shuts down."""
-    while rclpy.ok():
+    """Handle callbacks until a stop signal or the context's shutdown."""
+    while running():
         executor.spin_once(timeout_sec=SPIN_TIMEOUT)
 
 
@@ -37,7 +48,9 @@ def run_node(name: str, factory: Callable[[], Node], spin: Callable[[Node, Execu
     A ParameterError or ScenarioError at construction ends the process with status 2 and the
     reason on stderr. Ctrl-C/SIGTERM end it cleanly with status 0; ``close()`` of the node, if any, runs.
     """
-    rclpy.init(args=sys.argv)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: _stop.set())
+    rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = factory()
     except (ParameterError, ScenarioError) as error:

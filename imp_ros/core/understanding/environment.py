@@ -3,7 +3,8 @@
 Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [rad/s] at its stamp):
 
 1. objects: the proximity hits' surface points (``proximity_points.surface_points``; the table and
-   steep rays left out) update the object domain 𝒪(t) (``object_tracker.ObjectTracker``);
+   steep rays left out) update the object domain 𝒪(t) (``object_tracker.ObjectTracker``), the points
+   of ``object_period`` s of readings at a time (its refits cost ~1 ms; objects move slowly);
 2. contact: the reading's contact taxels give a stimulus–response pair ψ = [Δx, ẋ, F]
    (``contact_pairs.ContactPairBuilder``, eqs. 5–8), assigned to the object whose circle is
    nearest to the contact point (within ``assign_distance`` of its outline; else counted
@@ -42,6 +43,7 @@ class EnvironmentParams:
 
     table_height: float = 0.0  # m, the table top's z
     assign_distance: float = 0.02  # m, a contact point this close to an object's outline is on it
+    object_period: float = 0.05  # s of readings whose points go to the tracker together
     forgetting: float = 1.0  # λ of the recursive least squares
     tracker: TrackerParams = TrackerParams()
     pairs: PairParams = PairParams()
@@ -117,6 +119,9 @@ class EnvironmentModel:
         self.tracker = ObjectTracker(params.tracker)
         self.pairs = ContactPairBuilder(robot, layout, params.table_height, params.pairs)
         self.models: dict[int, ObjectContactModel] = {}
+        self._points: list[np.ndarray] = []  # surface points since the tracker's last update
+        self._tracked_at = -math.inf  # s, stamp of that update
+        self._tracks: list[Track] = []
 
     def update(self, reading: TaxelReading, joint_positions: np.ndarray, joint_velocities: np.ndarray) -> EnvironmentUpdate:
         """One reading with the joint state at its stamp; stale readings only feed the pair builder's
@@ -125,7 +130,11 @@ class EnvironmentModel:
         points = surface_points(reading.positions, reading.normals, reading.proximity, self.params.table_height,
                                 valid=(reading.status & STATUS_VALID) != 0)
         self.counters.surface_points += len(points.points)
-        tracks = self.tracker.update(reading.stamp, points.points)
+        self._points.append(points.points)
+        if reading.stamp - self._tracked_at >= self.params.object_period:
+            self._tracks = self.tracker.update(reading.stamp, np.concatenate(self._points))
+            self._points, self._tracked_at = [], reading.stamp
+        tracks = self._tracks
         pair = self.pairs.update(reading, joint_positions, joint_velocities)
         if pair is None:
             return EnvironmentUpdate(tracks)
@@ -142,5 +151,5 @@ class EnvironmentModel:
         model.add(pair, self.params.classifier)
         if model.label != before:
             self.tracker.set_status(track.id, TRACK_STATUS[model.label])
-            tracks = self.tracker.tracks()
+            tracks = self._tracks = self.tracker.tracks()
         return EnvironmentUpdate(tracks, model)
