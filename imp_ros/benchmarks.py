@@ -4,6 +4,8 @@
     compute  controller and planner compute time per cycle, median and p99 (target p99 < 0.5 ms)
     skin     frame codec (target ≥ 20,000 frames/s parsed, 256 taxels), taxel kinematics, clock
              alignment, simulated skin cost per frame
+    understanding  contact-model estimation cost and accuracy (synthetic), object tracker cost and circle
+             accuracy, probing ≥ 100 random objects in the simulator (K, D errors, classification; ~3 min)
     graph    the running graph in real time: planner period jitter p99 (target < 1.5 ms), fake-hardware
              overruns and sim/wall ratio, recorder completeness
 """
@@ -130,6 +132,17 @@ def _steady_counts(statuses: list[dict[str, str]], keys: tuple[str, ...], settle
     return {key: int(steady[-2][key]) - int(steady[0][key]) for key in keys}
 
 
+def bench_understanding() -> None:
+    """Environment understanding's parts: estimation, objects from proximity, probing in the simulator."""
+    from imp_ros.core.understanding.estimation_benchmark import bench_estimation
+    from imp_ros.core.understanding.objects_benchmark import bench_objects
+    from imp_ros.sim.probing_benchmark import bench_probing
+
+    for name, result in (("estimation", bench_estimation()), ("objects", bench_objects()),
+                         ("probing", bench_probing())):
+        print(f"understanding: {name}: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items()))
+
+
 def bench_graph(scenario: str = "default") -> None:
     """Run a scenario in real time through the bringup and read the nodes' own timing from the bag."""
     from imp_ros.bag.reader import joint_states_arrays, read_topic
@@ -175,9 +188,12 @@ def bench_graph(scenario: str = "default") -> None:
 def main(argv: list[str] | None = None) -> None:
     """Run the chosen benchmarks."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--only", default="sim,compute,skin,graph", help="comma-separated subset of sim,compute,skin,graph")
+    parts = (("sim", bench_sim), ("compute", bench_compute), ("skin", bench_skin),
+             ("understanding", bench_understanding), ("graph", bench_graph))
+    parser.add_argument("--only", default=",".join(name for name, _ in parts),
+                        help=f"comma-separated subset of {','.join(name for name, _ in parts)}")
     chosen = parser.parse_args(argv).only.split(",")
-    for name, bench in (("sim", bench_sim), ("compute", bench_compute), ("skin", bench_skin), ("graph", bench_graph)):
+    for name, bench in parts:
         if name in chosen:
             bench()
 
