@@ -14,28 +14,24 @@ written per topic.
 from __future__ import annotations
 
 import importlib
-import signal
 import sys
-import threading
 from pathlib import Path
+
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from imp_ros.bag.writer import BagWriteError, RunBagWriter
-from imp_ros.launch.processes import READY_MESSAGE
+from imp_ros.nodes.runner import init_ros, spin_until_shutdown, start_executor
 
 NODE_NAME = 'recorder'
 DISCOVERY_PERIOD = 0.5  # s, steady clock
 DIAGNOSTICS_PERIOD = 1.0  # s, steady clock
-SPIN_TIMEOUT = 0.1  # s, longest delay between a stop signal and the start of the shutdown
 QUEUE_DEPTH = 1000  # messages kept per subscription: 2 s of joint states if the recorder falls behind
 ROS_INTERNAL_TOPICS = frozenset({'/rosout', '/parameter_events'})
 
@@ -230,28 +226,22 @@ class RecorderNode(Node):
 def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT or SIGTERM, then close the bag.
 
-    The signals only set a flag (rclpy's own handlers are not installed), so they never
-    interrupt a write; the spin loop notices the flag within :data:`SPIN_TIMEOUT`.
+    The signals only set a flag (``imp_ros.nodes.runner.init_ros``), so they never interrupt a
+    write; the spin loop notices the flag within ``runner.SPIN_TIMEOUT``.
 
     Returns:
         0 after a clean close; 2 if the parameters are invalid.
     """
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    init_ros(args)
     try:
         try:
             node = RecorderNode()
         except (RecorderConfigError, InvalidParameterValueException) as err:
             rclpy.logging.get_logger(NODE_NAME).error(f'Not starting: {err}')
             return 2
-        executor = EventsExecutor()  # see imp_ros.nodes.runner: spin_once only
-        executor.add_node(node)
-        node.get_logger().info(READY_MESSAGE)
+        executor = start_executor(node)
         try:
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+            spin_until_shutdown(node, executor)
         finally:
             node.close()
             executor.remove_node(node)

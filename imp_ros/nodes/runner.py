@@ -42,27 +42,38 @@ def spin_until_shutdown(node: Node, executor: Executor) -> None:
         executor.spin_once(timeout_sec=SPIN_TIMEOUT)
 
 
+def init_ros(args: list[str] | None) -> None:
+    """rclpy.init without rclpy's signal handlers: SIGINT and SIGTERM set the stop flag of ``running``."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: _stop.set())
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+
+
+def start_executor(node: Node) -> Executor:
+    """An EventsExecutor spinning ``node``; the node then logs READY_MESSAGE for the bringup."""
+    executor = EventsExecutor()
+    executor.add_node(node)
+    node.get_logger().info(READY_MESSAGE)
+    return executor
+
+
 def run_node(name: str, factory: Callable[[], Node], spin: Callable[[Node, Executor], None] = spin_until_shutdown) -> None:
     """Build the node with ``factory`` and run ``spin(node, executor)`` until shutdown.
 
     A ParameterError or ScenarioError at construction ends the process with status 2 and the
     reason on stderr. Ctrl-C/SIGTERM end it cleanly with status 0; ``close()`` of the node, if any, runs.
     """
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: _stop.set())
-    rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    init_ros(sys.argv)
     try:
         node = factory()
     except (ParameterError, ScenarioError) as error:
         print(f"[{name}] refused to start: {error}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         raise SystemExit(2) from None
-    executor = EventsExecutor()
-    executor.add_node(node)
-    node.get_logger().info(READY_MESSAGE)
+    executor = start_executor(node)
     try:
         spin(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:  # the context was shut down from outside; signals only set the flag
         pass
     except Exception:
         if rclpy.ok():
