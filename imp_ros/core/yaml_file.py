@@ -9,7 +9,7 @@ type for a file that cannot be read, is not UTF-8 or is not YAML, naming the fil
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -18,6 +18,14 @@ import yaml
 
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # the C loader when PyYAML has it: 10× faster
 T = TypeVar("T")
+
+
+def taxel_file_text(header: str, rows: Iterable[str]) -> str:
+    """The text of a per-taxel file (layout, calibration): ``header`` lines as comments, then
+    ``taxels:`` with one flow-style mapping per row (each row the mapping's text, without braces)."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()] + ["taxels:"]
+    lines += [f"  - {{{row}}}" for row in rows]
+    return "\n".join(lines) + "\n"
 
 
 def read_yaml(path: Path, error: type[ValueError], what: str) -> Any:

@@ -36,7 +36,7 @@ import numpy as np
 
 from imp_ros import paths
 from imp_ros.core.skin.protocol import PROXIMITY_NONE, RAW_MAX, raw_in_range
-from imp_ros.core.yaml_file import finite_number, parse_file
+from imp_ros.core.yaml_file import finite_number, parse_file, taxel_file_text
 
 NOMINAL_PROXIMITY_OFFSET = 40.0  # counts at contact
 NOMINAL_FORCE_OFFSET = 200.0  # counts unloaded
@@ -299,14 +299,11 @@ def format_calibration(cal: Calibration, header: str = _DEFAULT_HEADER) -> str:
     Offsets are written to 0.001 count, gains to 7 significant digits (always with a '.', which
     YAML 1.1 needs to read ``2.5e-05`` as a float).
     """
-    lines = [f"# {line}".rstrip() for line in header.splitlines()] + ["taxels:"]
-    for i in range(cal.count):
-        lines.append(
-            f"  - {{id: {int(cal.ids[i])}, proximity_offset: {cal.proximity_offset[i]:.3f}, "
-            f"proximity_gain: {cal.proximity_gain[i]:.6e}, force_offset: {cal.force_offset[i]:.3f}, "
-            f"force_gain: {cal.force_gain[i]:.6e}}}"
-        )
-    return "\n".join(lines) + "\n"
+    return taxel_file_text(header, (
+        f"id: {int(cal.ids[i])}, proximity_offset: {cal.proximity_offset[i]:.3f}, "
+        f"proximity_gain: {cal.proximity_gain[i]:.6e}, force_offset: {cal.force_offset[i]:.3f}, "
+        f"force_gain: {cal.force_gain[i]:.6e}"
+        for i in range(cal.count)))
 
 
 def save_calibration(cal: Calibration, path: Path, header: str = _DEFAULT_HEADER) -> None:

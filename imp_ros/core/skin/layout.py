@@ -23,7 +23,7 @@ import numpy as np
 
 from imp_ros import paths
 from imp_ros.core.robot_description import ToolSpec, robot_urdf_text
-from imp_ros.core.yaml_file import finite_number, integer_in, parse_file, vector3
+from imp_ros.core.yaml_file import finite_number, integer_in, parse_file, taxel_file_text, vector3
 
 NORMAL_TOLERANCE = 1e-6  # largest accepted | |n| − 1 |
 MAX_ID = 2**32 - 1
@@ -151,12 +151,9 @@ def format_layout(layout: SkinLayout, header: str) -> str:
 
     Positions are written to 0.1 µm, normals to 1e-9 (still unit within NORMAL_TOLERANCE).
     """
-    lines = [f"# {line}".rstrip() for line in header.splitlines()] + ["taxels:"]
-    for i in range(layout.count):
-        lines.append(
-            f"  - {{id: {int(layout.ids[i])}, link: {layout.links[i]}, "
-            f"position: {_triple(layout.positions[i], 7)}, normal: {_triple(layout.normals[i], 9)}, "
-            f"proximity_range: {_decimal(layout.proximity_range[i], 6)}, "
-            f"force_range: {_decimal(layout.force_range[i], 6)}}}"
-        )
-    return "\n".join(lines) + "\n"
+    return taxel_file_text(header, (
+        f"id: {int(layout.ids[i])}, link: {layout.links[i]}, "
+        f"position: {_triple(layout.positions[i], 7)}, normal: {_triple(layout.normals[i], 9)}, "
+        f"proximity_range: {_decimal(layout.proximity_range[i], 6)}, "
+        f"force_range: {_decimal(layout.force_range[i], 6)}"
+        for i in range(layout.count)))
