@@ -27,10 +27,11 @@ def stamp(msg) -> float:
 
 @pytest.fixture(scope="module")
 def post_run(tmp_path_factory) -> Path:
-    """A lock-step run of fixed_post for 4 s of sim time; the bag folder."""
+    """A lock-step run of fixed_post for 6 s of sim time (the second half lies past the clock alignment's
+    2 s warm-up, ``ClockAlignment.min_span``); the bag folder."""
     folder = tmp_path_factory.mktemp("skin")
     scenario = yaml.safe_load((REPO / "config" / "scenarios" / "fixed_post.yaml").read_text())
-    scenario["time_limit"] = 4.0
+    scenario["time_limit"] = 6.0
     (folder / "post.yaml").write_text(yaml.safe_dump(scenario))
     graph = yaml.safe_load((REPO / "bringup" / "graph.yaml").read_text())  # the default graph + understanding
     graph["nodes"].insert(-1, {"name": "understanding", "module": "imp_ros.nodes.understanding",
