@@ -46,6 +46,7 @@ setup(
             'imp_recorder = imp_ros.nodes.recorder:main',
             'imp_driver_bridge = imp_ros.nodes.driver_bridge:main',
             'imp_understanding = imp_ros.nodes.understanding:main',
+            'imp_replay = imp_ros.nodes.replay:main',
         ],
     },
 )
