@@ -3,13 +3,21 @@ belongs to, and how an object's pairs become its contact model and class."""
 
 from __future__ import annotations
 
+import queue
+import threading
+import time
+
 import numpy as np
+import pytest
 
 from imp_ros.core.understanding.classification import ClassifierParams
 from imp_ros.core.understanding.contact_pairs import ContactPair
-from imp_ros.core.understanding.environment import ObjectContactModel, nearest_object
+from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
+from imp_ros.core.understanding.environment import EnvironmentModel, ObjectContactModel, nearest_object
 from imp_ros.core.understanding.estimation import RecursiveEstimator
 from imp_ros.core.understanding.object_tracker import Track
+from imp_ros.sim.environment_benchmark import APPROACH, NEIGHBOURS, PROBED
+from imp_ros.sim.probing import ProbeParams, SkinSetup, default_setup, probe_readings
 
 
 def track(track_id: int, x: float, y: float, radius: float) -> Track:
@@ -55,3 +63,71 @@ def test_the_displacement_span_restarts_with_each_contact_episode():
     assert model.displacement_span == 0.03
     model.add(pair(1.0, 0.001, 0.0, 2.0, episode=1), ClassifierParams())
     assert model.displacement_span == 0.0 and model.peak_force == 2.0
+
+
+def test_the_estimate_is_renewed_every_estimate_every_pairs():
+    model = ObjectContactModel(2, RecursiveEstimator())
+    for k in range(1, 13):
+        model.add(pair(k * 0.005, 1e-3 * k, 0.2, 0.4 * k), ClassifierParams(), estimate_every=5)
+        assert (model.estimate is None) if k < 5 else (model.estimate.pairs == 5 * (k // 5))
+
+
+# --- on the simulator's readings: the node's two paths -----------------------------------------------
+@pytest.fixture(scope="module")
+def robot_setup() -> SkinSetup:
+    return default_setup()
+
+
+@pytest.fixture(scope="module")
+def probe_samples(robot_setup):
+    """5 s of readings probing an elastic cylinder with three neighbours in view (the node's benchmark)."""
+    stream = TaxelStream(robot_setup.layout, robot_setup.calibration, robot_setup.robot,
+                         StreamParams(transport_latency=0.0))
+    return list(probe_readings(PROBED, 5.0, 0, ProbeParams(gap=APPROACH), robot_setup, stream, NEIGHBOURS))
+
+
+def run_threaded(model: EnvironmentModel, samples) -> None:
+    """As the node does: the contact path here, the tracker on another thread on 50 ms batches."""
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+
+    def objects() -> None:
+        batch, probe, first = [], [], None
+        while (item := inbox.get()) is not None:
+            stamp, points, disc = item
+            batch.append(points)
+            probe.append(disc)
+            first = stamp if first is None else first
+            if stamp - first >= model.params.object_period:
+                model.update_objects(stamp, np.concatenate(batch), np.array(probe))
+                batch, probe, first = [], [], None
+
+    worker = threading.Thread(target=objects)
+    worker.start()
+    for s in samples:
+        inbox.put((s.reading.stamp, *model.surface(s.reading, s.joint_positions)))
+        model.update_contact(s.reading, s.joint_positions, s.joint_velocities)
+        time.sleep(0.0002)  # readings arrive spread out, not all at once
+    inbox.put(None)
+    worker.join()
+
+
+@pytest.mark.parametrize("threaded", [False, True])
+def test_the_probed_object_and_its_neighbours_are_found_and_the_probed_one_is_elastic(robot_setup, probe_samples,
+                                                                                      threaded):
+    model = EnvironmentModel(robot_setup.robot, robot_setup.layout)
+    if threaded:
+        run_threaded(model, probe_samples)
+    else:
+        for s in probe_samples:
+            model.update(s.reading, s.joint_positions, s.joint_velocities)
+    tracks = model.tracks()
+    for spec in (PROBED, *NEIGHBOURS[:2]):  # the third stands behind, in view only now and then
+        (found,) = [t for t in tracks if np.hypot(t.centre[0] - spec.x, t.centre[1] - spec.y) < 0.04]
+        # a neighbour seen on a short arc from one side has an uncertain circle, and says so
+        assert abs(found.radius - spec.radius) < 3.0 * found.radius_std + 0.002, (spec, found)
+        if spec is not PROBED:  # it is pushed about; they stand still
+            assert np.hypot(found.centre[0] - spec.x, found.centre[1] - spec.y) < 3.0 * found.centre_std + 0.002
+    (probed,) = [t for t in tracks if np.hypot(t.centre[0] - PROBED.x, t.centre[1] - PROBED.y) < 0.03]
+    assert [(m.object_id, m.label) for m in model.models.values()] == [(probed.id, "elastic")]
+    assert probed.status == "operable"
+    assert abs(model.models[probed.id].estimate.stiffness - PROBED.stiffness) < 0.1 * PROBED.stiffness

@@ -187,3 +187,26 @@ def test_clusters_join_points_closer_than_the_gap_and_keep_far_groups_apart():
 def test_points_on_one_spot_weigh_as_one():
     points = np.array([[0.5001, 0.1001], [0.5002, 0.1002], [0.5003, 0.1001], [0.52, 0.1], [-0.3, -0.2]])
     np.testing.assert_allclose(spread(points, 0.003), [1 / 3, 1 / 3, 1 / 3, 1.0, 1.0])
+
+
+def test_no_object_is_found_where_the_probe_is():
+    """Points around the probe (the outline its own contacts trace) never make an object on it; the same
+    points with the probe elsewhere do."""
+    rng = np.random.default_rng(11)
+    centre, radius = np.array([0.5, 0.0]), 0.03
+    probe = np.array([[0.5, 0.0, 0.02]])
+    readings = [sighting(rng, centre, radius, 0.0, 1.5) for _ in range(60)]
+    kept_out = ObjectTracker()
+    for i, points in enumerate(readings):
+        kept_out.update(i * PERIOD, points, keep_out=probe)
+    assert kept_out.tracks() == []
+    elsewhere = ObjectTracker()
+    for i, points in enumerate(readings):
+        elsewhere.update(i * PERIOD, points, keep_out=np.array([[0.3, 0.0, 0.02]]))
+    assert len(elsewhere.tracks()) == 1
+
+
+@pytest.mark.parametrize("keep_out", [np.zeros((2, 2)), np.array([[0.5, np.nan, 0.02]])])
+def test_keep_out_discs_of_the_wrong_shape_or_not_finite_are_refused(keep_out):
+    with pytest.raises(TrackerError, match="keep_out"):
+        ObjectTracker().update(0.0, np.zeros((0, 2)), keep_out=keep_out)

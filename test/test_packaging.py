@@ -251,6 +251,7 @@ def test_console_scripts_declared():
         'imp_recorder': 'imp_ros.nodes.recorder:main',
         'imp_driver_bridge': 'imp_ros.nodes.driver_bridge:main',
         'imp_understanding': 'imp_ros.nodes.understanding:main',
+        'imp_replay': 'imp_ros.nodes.replay:main',
     }
 
 

@@ -22,10 +22,10 @@ class CycleTimer:
     def __exit__(self, *_: object) -> None:
         self.durations.append(time.perf_counter() - self._start)
 
-    def summary(self) -> dict[str, float]:
-        """Median and p99 of the kept durations [ms]."""
+    def summary(self, name: str = "compute") -> dict[str, float]:
+        """Median and p99 of the kept durations [ms], as ``<name>_median_ms`` and ``<name>_p99_ms``."""
         if not self.durations:
-            return {"compute_median_ms": float("nan"), "compute_p99_ms": float("nan")}
+            return {f"{name}_median_ms": float("nan"), f"{name}_p99_ms": float("nan")}
         values = np.fromiter(self.durations, float) * 1e3
-        return {"compute_median_ms": round(float(np.median(values)), 4),
-                "compute_p99_ms": round(float(np.percentile(values, 99)), 4)}
+        return {f"{name}_median_ms": round(float(np.median(values)), 4),
+                f"{name}_p99_ms": round(float(np.percentile(values, 99)), 4)}

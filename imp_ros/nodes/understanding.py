@@ -2,18 +2,27 @@
 
 Subscribes /skin/taxels (imp_msgs/TaxelArray, from the driver bridge) and /joint_states; each reading
 goes, with the joint state interpolated at its sensed stamp, through ``EnvironmentModel``
-(imp_ros/core/understanding/environment.py). Publishes at ``publish_rate`` (steady clock):
+(imp_ros/core/understanding/environment.py): its contact path in the callback, its surface points
+to a worker thread that runs the object tracker on ``object_period`` s of them at a time (a refit
+costs milliseconds; objects move slowly, contacts must not wait for them). Python's thread switch
+interval is lowered to ``SWITCH_INTERVAL`` so that the worker holds a reading up by no more than
+that. Publishes at ``publish_rate`` (steady clock):
 
     /understanding/objects         imp_msgs/ObjectList: id, centre, radius, class, last seen, hits
     /understanding/contact_models  imp_msgs/ContactModels: θ = [K, D, C], covariance, J1, σ, class, pairs
     /understanding/markers         visualization_msgs/MarkerArray: a cylinder per object, coloured by class
-    /diagnostics                   counters and the cost per reading (median, p99)
+    /diagnostics                   counters, the cost per reading (compute_*) and per tracker update
+                                   (objects_*), median and p99
 
 Readings whose arrays disagree, or with no joint state at their stamp, are dropped and counted; so are
 the readings it never saw because it fell behind (gaps in the frames' sequence numbers).
 """
 
 from __future__ import annotations
+
+import queue
+import sys
+import threading
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -44,10 +53,50 @@ PARAMS = [
     Param("confidence_threshold", 0.8, "an object is classified once its confidence σ reaches this", 0.0, 1.0),
     Param("publish_rate", 10.0, "rate of the object list, contact models and markers [Hz]", 0.5, 100.0),
     Param("max_extrapolation", 0.005, "longest hold of the newest joint state past its stamp [s]", 0.0, 0.1),
+    Param("object_period", 0.05, "the tracker takes this long of surface points at a time [s]", 0.005, 1.0),
 ]
+SWITCH_INTERVAL = 0.0002  # s, Python's thread switch interval in this node (default 0.005)
 CLASS_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2)}
 OBJECT_CLASS = {"unknown": ObjectList.UNKNOWN, "operable": ObjectList.OPERABLE, "inoperable": ObjectList.INOPERABLE}
 MARKER_HEIGHT = 0.1  # m, drawn height of an object's cylinder
+
+
+class ObjectWorker:
+    """A thread that feeds batches of surface points to ``EnvironmentModel.update_objects``."""
+
+    def __init__(self, model: EnvironmentModel, period: float) -> None:
+        self.model, self.period = model, period
+        self.timer = CycleTimer()
+        self._inbox: queue.SimpleQueue[tuple[float, np.ndarray, np.ndarray]] = queue.SimpleQueue()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="objects", daemon=True)
+        self._thread.start()
+
+    def put(self, stamp: float, points: np.ndarray, probe: np.ndarray) -> None:
+        """One reading's surface points (k, 2) [m], sensed at ``stamp`` [s], and the probe's disc (3,) [m] then."""
+        self._inbox.put((stamp, points, probe))
+
+    def close(self) -> None:
+        """Stop the thread (it finishes the update it is in)."""
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+
+    def _run(self) -> None:
+        batch: list[np.ndarray] = []
+        probe: list[np.ndarray] = []
+        first = None
+        while not self._stop.is_set():
+            try:
+                stamp, points, disc = self._inbox.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            batch.append(points)
+            probe.append(disc)
+            first = stamp if first is None else first
+            if stamp - first >= self.period:
+                with self.timer:
+                    self.model.update_objects(stamp, np.concatenate(batch), np.array(probe))
+                batch, probe, first = [], [], None
 
 
 class UnderstandingNode(Node):
@@ -67,6 +116,8 @@ class UnderstandingNode(Node):
                                    forgetting=p["forgetting"],
                                    classifier=ClassifierParams(confidence_threshold=p["confidence_threshold"]))
         self.model = EnvironmentModel(robot, layout, params)
+        sys.setswitchinterval(SWITCH_INTERVAL)
+        self.objects = ObjectWorker(self.model, p["object_period"])
         self.positions = JointStateHistory(1024, p["max_extrapolation"])
         self.velocities = JointStateHistory(1024, p["max_extrapolation"])
         self.timer = CycleTimer()
@@ -109,13 +160,14 @@ class UnderstandingNode(Node):
             self.dropped["no_joint_state"] += 1
             return
         with self.timer:
-            self.model.update(reading, q, v)
+            self.objects.put(reading.stamp, *self.model.surface(reading, q))
+            self.model.update_contact(reading, q, v)
         self.last_stamp = max(self.last_stamp, reading.stamp)
 
     def publish_state(self) -> None:
         """Object list, contact models and markers."""
         stamp = to_time_msg(self.last_stamp)
-        tracks = self.model.tracker.tracks()
+        tracks = self.model.tracks()
         objects = ObjectList(ids=[t.id for t in tracks], x=[float(t.centre[0]) for t in tracks],
                              y=[float(t.centre[1]) for t in tracks], radius=[float(t.radius) for t in tracks],
                              classes=bytes(OBJECT_CLASS[t.status] for t in tracks),
@@ -152,12 +204,17 @@ class UnderstandingNode(Node):
         """Counters and cost."""
         c = self.model.counters
         values = {"readings": c.readings, "surface_points": c.surface_points, "pairs": c.pairs,
-                  "unassigned_pairs": c.unassigned_pairs, "objects": len(self.model.tracker.tracks()),
+                  "unassigned_pairs": c.unassigned_pairs, "objects": len(self.model.tracks()),
                   "models": len(self.model.models), **self.dropped,
                   **{f"pairs_rejected_{k}": v for k, v in self.model.pairs.counters.rejected.items()},
-                  **self.timer.summary()}
+                  **self.timer.summary(), **self.objects.timer.summary("objects")}
         self.diag_pub.publish(diagnostics(to_time_msg(self.last_stamp), "understanding", DiagnosticStatus.OK,
                                           "understanding", values))
+
+
+    def close(self) -> None:
+        """Stop the tracker's thread."""
+        self.objects.close()
 
 
 def main() -> None:

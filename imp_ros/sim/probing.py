@@ -36,6 +36,7 @@ episode (Δx restarts with each; a separation over ``PairParams.max_gap`` readin
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,7 +49,7 @@ from imp_ros.core.scenario import ObjectSpec, Scenario, Table
 from imp_ros.core.skin.calibration import Calibration, default_calibration_path, load_calibration
 from imp_ros.core.skin.layout import SkinLayout, default_layout_path, load_layout
 from imp_ros.core.skin.protocol import encode_frame
-from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
+from imp_ros.core.skin.taxel_stream import StreamParams, TaxelReading, TaxelStream
 from imp_ros.core.understanding.classification import ClassifierParams, classify
 from imp_ros.core.understanding.contact_pairs import ContactPair, ContactPairBuilder, PairParams
 from imp_ros.core.understanding.estimation import ContactModelEstimate, RecursiveEstimator, batch_estimate
@@ -162,24 +163,30 @@ def understand(pairs: list[ContactPair], classifier: ClassifierParams = Classifi
     return estimate, classify(estimate, peak, span, classifier)
 
 
-def probe_object(spec: ObjectSpec, duration: float, seed: int, params: ProbeParams = ProbeParams(),
-                 setup: SkinSetup | None = None) -> ProbeResult:
-    """Probe ``spec`` alone on a default table for ``duration`` [s] of sim time (skin noise seeded with
-    ``seed``): pairs → estimate → class. ``setup``: shared models (default: ``default_setup()``)."""
-    setup = default_setup() if setup is None else setup
+@dataclass(frozen=True)
+class ProbeSample:
+    """One calibrated, time-aligned reading of a probe and the joint state (q [rad], q̇ [rad/s]) at its stamp."""
+
+    reading: TaxelReading
+    joint_positions: np.ndarray
+    joint_velocities: np.ndarray
+
+
+def probe_readings(spec: ObjectSpec, duration: float, seed: int, params: ProbeParams, setup: SkinSetup,
+                   stream: TaxelStream, neighbours: tuple[ObjectSpec, ...] = ()) -> Iterator[ProbeSample]:
+    """The readings of ``duration`` [s] of sim time probing ``spec`` on a default table (with
+    ``neighbours`` standing by: seen by the skin, not probed), through the bridge core ``stream``;
+    skin noise seeded with ``seed``."""
     table = Table()
-    scenario = Scenario(table=table, objects=(spec,), targets=((spec.x, spec.y),), name="probe")
+    scenario = Scenario(table=table, objects=(spec, *neighbours), targets=((spec.x, spec.y),), name="probe")
     q0, direction = start_pose(setup, spec, params.gap, table.height)
     start = setup.robot.tool_pose(q0)[0][:2]
     world = SimWorld(scenario, setup.config.tool, q0, time_step=params.physics_step)
     controller = LowLevelController(setup.robot, ControllerParams(mode="impedance"), posture=q0)
     skin = SimulatedSkin(world, setup.layout, setup.calibration, SkinNoise(), seed=seed)
-    stream = TaxelStream(setup.layout, setup.calibration, setup.robot, StreamParams(transport_latency=0.0))
-    builder = ContactPairBuilder(setup.robot, setup.layout, table.height, params.pairs)
     steps_per_control = max(1, round(params.control_period / params.physics_step))
     steps_per_frame = max(1, round(params.skin_period / params.physics_step))
     names = setup.robot.joint_names
-    pairs: list[ContactPair] = []
     try:
         for step in range(round(duration / params.physics_step)):
             time = world.time
@@ -192,12 +199,25 @@ def probe_object(spec: ObjectSpec, duration: float, seed: int, params: ProbePara
                 apply_command(world, controller.compute(q, v, time))
             if step % steps_per_frame == 0 and step > 0:
                 reading = stream.receive_datagram(encode_frame(skin.sense()), time, time)
-                pair = None if reading is None else builder.update(reading, q, v)
-                if pair is not None:
-                    pairs.append(pair)
+                if reading is not None:
+                    yield ProbeSample(reading, q, v)
             world.step(1)
     finally:
         world.close()
+
+
+def probe_object(spec: ObjectSpec, duration: float, seed: int, params: ProbeParams = ProbeParams(),
+                 setup: SkinSetup | None = None) -> ProbeResult:
+    """Probe ``spec`` alone on a default table for ``duration`` [s] of sim time (skin noise seeded with
+    ``seed``): pairs → estimate → class. ``setup``: shared models (default: ``default_setup()``)."""
+    setup = default_setup() if setup is None else setup
+    stream = TaxelStream(setup.layout, setup.calibration, setup.robot, StreamParams(transport_latency=0.0))
+    builder = ContactPairBuilder(setup.robot, setup.layout, Table().height, params.pairs)
+    pairs: list[ContactPair] = []
+    for sample in probe_readings(spec, duration, seed, params, setup, stream):
+        pair = builder.update(sample.reading, sample.joint_positions, sample.joint_velocities)
+        if pair is not None:
+            pairs.append(pair)
     used = longest_episode(pairs)
     estimate, classification = understand(used)
     return ProbeResult(used, estimate, classification, confidence_history(used, CONFIDENCE_EVERY), spec,

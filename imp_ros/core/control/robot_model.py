@@ -43,6 +43,7 @@ class RobotModel:
     """Pinocchio model of the UR5 with the probe tool, loaded from the generated URDF."""
 
     def __init__(self, tool: ToolSpec = ToolSpec()) -> None:
+        self.tool = tool
         self.model = pin.buildModelFromXML(robot_urdf_text(tool))
         self.data = self.model.createData()
         self.tool_frame = self.model.getFrameId(TOOL_TIP_FRAME)

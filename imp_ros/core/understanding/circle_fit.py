@@ -38,6 +38,7 @@ residual variance (≥ ``noise_floor``²); it does not include the prior's pull 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +46,7 @@ import numpy as np
 RANSAC_TRIALS = 64
 RANSAC_SEED = 0  # fixed: the same points always give the same fit
 MAX_ITERATIONS = 30
-STEP_TOLERANCE = 1e-6  # m
+STEP_TOLERANCE = 1e-5  # m: 1/50 of the skin's proximity noise
 MAX_CONDITION = 1e12  # an information matrix worse conditioned than this is singular
 SETTLED = 0.02  # the inlier set is settled when at most this fraction of it changes in a refit
 MAX_REFITS = 4
@@ -173,24 +174,34 @@ def starting_circle(points: np.ndarray, weights: np.ndarray, prior: RadiusPrior)
     return mean + direction / max(np.linalg.norm(direction), 1e-12) * radius, radius
 
 
+def median(values: np.ndarray) -> float:
+    """The median of a non-empty 1-D array, by partial sort (``np.median``'s overhead is 10× a fit step's)."""
+    k = len(values)
+    if k % 2:
+        return float(np.partition(values, k // 2)[k // 2])
+    low, high = np.partition(values, (k // 2 - 1, k // 2))[k // 2 - 1:k // 2 + 1]
+    return 0.5 * float(low + high)
+
+
 def robust_scale(residual: np.ndarray, floor: float) -> float:
     """σ̂ [m]: 1.4826 × the median absolute residual (the normal σ for clean data), at least ``floor``."""
-    return max(floor, 1.4826 * float(np.median(np.abs(residual))))
+    return max(floor, 1.4826 * median(np.abs(residual)))
 
 
 def linearised(points: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """At (c_x, c_y, r) = x [m]: the residuals e_j [m] (k,) and their Jacobian J_j (k, 3)."""
-    offset = points - x[:2]
-    distance = np.maximum(np.sqrt(np.einsum("ij,ij->i", offset, offset)), 1e-12)
+    dx, dy = points[:, 0] - x[0], points[:, 1] - x[1]
+    distance = np.maximum(np.hypot(dx, dy), 1e-12)
     jacobian = np.empty((len(points), 3))
-    jacobian[:, :2] = -offset / distance[:, None]
+    jacobian[:, 0] = -dx / distance
+    jacobian[:, 1] = -dy / distance
     jacobian[:, 2] = -1.0
     return distance - x[2], jacobian
 
 
 def biweight(residual: np.ndarray, scale: float) -> np.ndarray:
     """Tukey's weights ψ_j = (1 − (e_j / (c σ̂))²)² inside c σ̂, 0 outside."""
-    return np.square(np.clip(1.0 - np.square(residual / (TUKEY_C * scale)), 0.0, None))
+    return np.square(np.maximum(1.0 - np.square(residual / (TUKEY_C * scale)), 0.0))
 
 
 def refine(points: np.ndarray, weights: np.ndarray, centre: np.ndarray, radius: float,
@@ -204,30 +215,34 @@ def refine(points: np.ndarray, weights: np.ndarray, centre: np.ndarray, radius: 
         residual, jacobian = linearised(points, x)
         scale = robust_scale(residual, params.noise_floor)
         w = weights * biweight(residual, scale)
-        prior_gradient = np.array([0.0, 0.0, (x[2] - prior.nominal) / prior.spread**2])
-        gradient = jacobian.T @ (w * residual) / scale**2 + prior_gradient
-        hessian = information(jacobian, w, scale, prior) + 1e-9 * np.eye(3)
+        gradient = jacobian.T @ (w * residual) / scale**2
+        gradient[2] += (x[2] - prior.nominal) / prior.spread**2
+        hessian = information(jacobian, w, scale, prior)
+        hessian.flat[::4] += 1e-9
         step = -np.linalg.solve(hessian, gradient)
         if not prior.minimum <= x[2] + step[2] <= prior.maximum:  # r on its bound: move the centre alone
-            step[2] = np.clip(x[2] + step[2], prior.minimum, prior.maximum) - x[2]
+            step[2] = min(max(x[2] + step[2], prior.minimum), prior.maximum) - x[2]
             step[:2] = -np.linalg.solve(hessian[:2, :2], gradient[:2] + hessian[:2, 2] * step[2])
         x = x + step
-        if np.linalg.norm(step) < STEP_TOLERANCE:
+        if math.sqrt(float(step @ step)) < STEP_TOLERANCE:
             break
     return x, scale
 
 
 def information(jacobian: np.ndarray, w: np.ndarray, scale: float, prior: RadiusPrior) -> np.ndarray:
     """Information matrix (3, 3) [1/m²] of (c_x, c_y, r): Σ w_j J_jᵀJ_j / σ̂² + the radius prior's."""
-    return (jacobian * w[:, None]).T @ jacobian / scale**2 + np.diag([0.0, 0.0, 1.0 / prior.spread**2])
+    matrix = (jacobian * w[:, None]).T @ jacobian / scale**2
+    matrix[2, 2] += 1.0 / prior.spread**2
+    return matrix
 
 
 def inverse(information_matrix: np.ndarray) -> np.ndarray | None:
     """The covariance (3, 3) [m²] of an information matrix, or None when it is singular (the points all
     lie along one bearing from the centre: the circle is not determined)."""
-    if np.linalg.cond(information_matrix) > MAX_CONDITION:
+    eigenvalues, vectors = np.linalg.eigh(information_matrix)  # symmetric: cond = λ_max / λ_min
+    if not eigenvalues[0] > eigenvalues[-1] / MAX_CONDITION:
         return None
-    return np.linalg.inv(information_matrix)
+    return (vectors / eigenvalues) @ vectors.T
 
 
 def arc_span(points: np.ndarray, centre: np.ndarray) -> float:
@@ -237,17 +252,26 @@ def arc_span(points: np.ndarray, centre: np.ndarray) -> float:
     return float(2.0 * np.pi - gaps.max())
 
 
+def residual_variance(weights: np.ndarray, residual: np.ndarray, noise_floor: float) -> float:
+    """σ̂² [m²] = RSS_circle / (Σw − 3) of residuals e_j [m] with weights w_j, at least ``noise_floor``²."""
+    return max(noise_floor**2, float(weights @ residual**2) / max(float(weights.sum()) - 3.0, 1.0))
+
+
+def line_rss(points: np.ndarray, weights: np.ndarray) -> float:
+    """RSS [m²] of the weighted points (k, 2) [m] about their best straight line: the smaller eigenvalue
+    of their weighted scatter matrix [[a, b], [b, c]], (a + c)/2 − √(((a − c)/2)² + b²)."""
+    offset = points - (weights @ points) / weights.sum()
+    weighted = offset * weights[:, None]
+    a, b, c = float(weighted[:, 0] @ offset[:, 0]), float(weighted[:, 0] @ offset[:, 1]), float(weighted[:, 1] @ offset[:, 1])
+    return max(0.5 * (a + c) - math.hypot(0.5 * (a - c), b), 0.0)
+
+
 def curvature_evidence(points: np.ndarray, weights: np.ndarray, residual: np.ndarray,
-                       noise_floor: float) -> tuple[float, float]:
+                       noise_floor: float) -> float:
     """How much better a circle with these residuals e_j [m] explains the weighted points (k, 2) [m]
-    than their best straight line: ((RSS_line − RSS_circle) / σ̂², σ̂² [m²]), σ̂² = RSS_circle / (Σw − 3)
-    (at least ``noise_floor``²)."""
+    than their best straight line: (RSS_line − RSS_circle) / σ̂² (``residual_variance``)."""
     rss_circle = float(weights @ residual**2)
-    mean = np.average(points, axis=0, weights=weights)
-    normal = np.linalg.svd((points - mean) * np.sqrt(weights)[:, None], full_matrices=False)[2][-1]
-    rss_line = float(weights @ ((points - mean) @ normal) ** 2)
-    variance = max(noise_floor**2, rss_circle / max(weights.sum() - 3.0, 1.0))
-    return (rss_line - rss_circle) / variance, variance
+    return (line_rss(points, weights) - rss_circle) / residual_variance(weights, residual, noise_floor)
 
 
 def first_inliers(points: np.ndarray, weights: np.ndarray, params: FitParams,
@@ -284,8 +308,9 @@ def fit_circle(points: np.ndarray, weights: np.ndarray | None = None, params: Fi
         x, scale = refine(points[used], weights[used], centre, radius, params)
         centre, radius = x[:2], float(x[2])
         residual, jacobian = linearised(points, x)
-        evidence, variance = curvature_evidence(points[used], weights[used], residual[used], params.noise_floor)
-        if start is None and evidence < params.min_curvature_evidence:
+        variance = residual_variance(weights[used], residual[used], params.noise_floor)
+        if start is None and curvature_evidence(points[used], weights[used], residual[used],
+                                                params.noise_floor) < params.min_curvature_evidence:
             return None
         w = weights * biweight(residual, scale)
         covariance = inverse(information(jacobian[used], w[used], scale, params.prior))

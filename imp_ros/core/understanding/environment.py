@@ -10,7 +10,8 @@ Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [ra
    nearest to the contact point (within ``assign_distance`` of its outline; else counted
    ``unassigned``: a contact with something not seen yet is not folded into any model);
 3. model: the object's recursive least squares (``estimation.RecursiveEstimator``, eqs. 9–15)
-   gives θ = [K, D, C] with its covariance, J1 and confidence σ; with the peak force and the
+   takes every pair and, every ``estimate_every`` pairs (a solve costs ~15 updates), gives
+   θ = [K, D, C] with its covariance, J1 and confidence σ; with the peak force and the
    contact point's displacement span of its contact episode, ``classification.classify`` names it
    unknown, fixed, movable or elastic, and the track is marked inoperable (fixed) or operable.
 
@@ -21,7 +22,7 @@ elastic object (back at rest when released) and a movable one (K ≈ 0) both all
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -45,6 +46,7 @@ class EnvironmentParams:
     assign_distance: float = 0.02  # m, a contact point this close to an object's outline is on it
     object_period: float = 0.05  # s of readings whose points go to the tracker together
     forgetting: float = 1.0  # λ of the recursive least squares
+    estimate_every: int = 5  # pairs between two estimates (θ̂, σ, class) of a model
     tracker: TrackerParams = TrackerParams()
     pairs: PairParams = PairParams()
     confidence: ConfidenceParams = ConfidenceParams()
@@ -69,8 +71,8 @@ class ObjectContactModel:
         """m, how far the contact point moved along the push in the current episode."""
         return max(self.displacement_high - self.displacement_low, 0.0)
 
-    def add(self, pair: ContactPair, classifier: ClassifierParams) -> None:
-        """Fold one pair in, re-estimate and re-classify."""
+    def add(self, pair: ContactPair, classifier: ClassifierParams, estimate_every: int = 1) -> None:
+        """Fold one pair in; every ``estimate_every`` pairs, re-estimate and re-classify."""
         if not self.estimator.update(pair.displacement, pair.velocity, pair.force):
             return
         if pair.episode != self.episode:
@@ -78,6 +80,8 @@ class ObjectContactModel:
         self.peak_force = max(self.peak_force, pair.force)
         self.displacement_low = min(self.displacement_low, pair.displacement)
         self.displacement_high = max(self.displacement_high, pair.displacement)
+        if self.estimator.pairs % estimate_every:
+            return
         self.estimate = self.estimator.estimate()
         self.label = classify(self.estimate, self.peak_force, self.displacement_span, classifier)
 
@@ -111,45 +115,78 @@ def nearest_object(tracks: list[Track], point: np.ndarray, within: float) -> Tra
 
 
 class EnvironmentModel:
-    """Objects from proximity, contact pairs and a contact model per touched object."""
+    """Objects from proximity, contact pairs and a contact model per touched object.
+
+    Two paths: ``update_contact`` per reading (pair → model; cheap, the planner waits on it) and
+    ``update_objects`` (tracker; its circle refits cost milliseconds, objects move slowly). They
+    may run on two threads, one caller each: they share only the published track list (replaced
+    whole, never changed in place) and the statuses the models decide (``_statuses``: a dict
+    written by the contact path, applied to the tracker by the objects path). ``update`` runs both
+    in one thread, the tracker on ``object_period`` s of points at a time."""
 
     def __init__(self, robot: RobotModel, layout: SkinLayout, params: EnvironmentParams = EnvironmentParams()) -> None:
-        self.params = params
+        self.params, self.robot = params, robot
         self.counters = EnvironmentCounters()
         self.tracker = ObjectTracker(params.tracker)
         self.pairs = ContactPairBuilder(robot, layout, params.table_height, params.pairs)
         self.models: dict[int, ObjectContactModel] = {}
         self._points: list[np.ndarray] = []  # surface points since the tracker's last update
+        self._probe: list[np.ndarray] = []  # the probe's discs meanwhile
         self._tracked_at = -math.inf  # s, stamp of that update
         self._tracks: list[Track] = []
+        self._statuses: dict[int, str] = {}  # track id → status, from the contact models
 
-    def update(self, reading: TaxelReading, joint_positions: np.ndarray, joint_velocities: np.ndarray) -> EnvironmentUpdate:
-        """One reading with the joint state at its stamp; stale readings only feed the pair builder's
-        bookkeeping (it rejects them)."""
+    def tracks(self) -> list[Track]:
+        """The newest object list, with the statuses the contact models decided since."""
+        return [replace(t, status=self._statuses.get(t.id, t.status)) for t in self._tracks]
+
+    def surface(self, reading: TaxelReading, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The reading's object-side surface points (k, 2) [m] (``proximity_points.surface_points``) and
+        the probe's disc then, x, y, radius [m] (3,) (the joint positions q [rad] at its stamp)."""
         self.counters.readings += 1
         points = surface_points(reading.positions, reading.normals, reading.proximity, self.params.table_height,
                                 valid=(reading.status & STATUS_VALID) != 0)
         self.counters.surface_points += len(points.points)
-        self._points.append(points.points)
-        if reading.stamp - self._tracked_at >= self.params.object_period:
-            self._tracks = self.tracker.update(reading.stamp, np.concatenate(self._points))
-            self._points, self._tracked_at = [], reading.stamp
-        tracks = self._tracks
+        tip = self.robot.tool_pose(joint_positions)[0]
+        return points.points, np.array([tip[0], tip[1], self.robot.tool.radius])
+
+    def update_objects(self, stamp: float, points: np.ndarray, probe: np.ndarray) -> list[Track]:
+        """The tracker on surface points (k, 2) [m] sensed up to ``stamp`` [s], while the probe was on
+        the discs ``probe`` (m, 3) (x, y, radius [m]: no object there); the new object list."""
+        for track_id, status in list(self._statuses.items()):
+            if any(t.id == track_id for t in self._tracks):
+                self.tracker.set_status(track_id, status)
+        self._tracks = self.tracker.update(stamp, points, probe)
+        return self.tracks()
+
+    def update_contact(self, reading: TaxelReading, joint_positions: np.ndarray,
+                       joint_velocities: np.ndarray) -> ObjectContactModel | None:
+        """The reading's contact pair (if any) into the model of the object it touches (the nearest
+        outline of the newest object list); that model, or None."""
         pair = self.pairs.update(reading, joint_positions, joint_velocities)
         if pair is None:
-            return EnvironmentUpdate(tracks)
+            return None
         self.counters.pairs += 1
-        track = nearest_object(tracks, pair.point, self.params.assign_distance)
+        track = nearest_object(self._tracks, pair.point, self.params.assign_distance)
         if track is None:
             self.counters.unassigned_pairs += 1
-            return EnvironmentUpdate(tracks)
+            return None
         model = self.models.get(track.id)
         if model is None:
             model = self.models[track.id] = ObjectContactModel(
                 track.id, RecursiveEstimator(self.params.forgetting, self.params.confidence))
-        before = model.label
-        model.add(pair, self.params.classifier)
-        if model.label != before:
-            self.tracker.set_status(track.id, TRACK_STATUS[model.label])
-            tracks = self._tracks = self.tracker.tracks()
-        return EnvironmentUpdate(tracks, model)
+        model.add(pair, self.params.classifier, self.params.estimate_every)
+        self._statuses[track.id] = TRACK_STATUS[model.label]
+        return model
+
+    def update(self, reading: TaxelReading, joint_positions: np.ndarray, joint_velocities: np.ndarray) -> EnvironmentUpdate:
+        """One reading with the joint state at its stamp, both paths in this thread; stale readings
+        only feed the pair builder's bookkeeping (it rejects them)."""
+        points, probe = self.surface(reading, joint_positions)
+        self._points.append(points)
+        self._probe.append(probe)
+        if reading.stamp - self._tracked_at >= self.params.object_period:
+            self.update_objects(reading.stamp, np.concatenate(self._points), np.array(self._probe))
+            self._points, self._probe, self._tracked_at = [], [], reading.stamp
+        changed = self.update_contact(reading, joint_positions, joint_velocities)
+        return EnvironmentUpdate(self.tracks(), changed)

@@ -33,7 +33,8 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
    come, the clusters (``clusters``: gap ``cluster_gap`` [m]) that received any are fitted (on
    their newest ``discovery_points``: a surface that is not a circle, a wall, costs no more), and a
    circle whose radius is inside the prior's bounds (not on one: ``on_bound``) and whose inliers
-   number ≥ ``min_points``, two or more from each of ≥ ``min_readings`` readings, becomes a new track (a flickering taxel, stray points, a lone reading never do; the
+   number ≥ ``min_points``, two or more from each of ≥ ``min_readings`` readings, and whose disc
+   does not overlap the robot's (``keep_out``: the probe, by more than the gate) becomes a new track (a flickering taxel, stray points, a lone reading never do; the
    probe's four side rings see an object's face with several taxels at once). Its inliers leave
    the pending points, the rest stay: two objects close together that fell into one cluster come
    out one after the other, as two circles.
@@ -211,11 +212,16 @@ class ObjectTracker:
         return self._tracks[track_id]
 
     # --- one reading ---------------------------------------------------------------------------
-    def update(self, stamp: float, points: np.ndarray) -> list[Track]:
-        """Take one reading's surface points (k, 2) [m] sensed at ``stamp`` [s]; every track, by id."""
+    def update(self, stamp: float, points: np.ndarray, keep_out: np.ndarray | None = None) -> list[Track]:
+        """Take one reading's surface points (k, 2) [m] sensed at ``stamp`` [s], with the discs the robot
+        occupied meanwhile (``keep_out`` (m, 3): x, y, radius [m]; no object is found there);
+        every track, by id."""
         points = np.asarray(points, dtype=float)
         if points.ndim != 2 or points.shape[1] != 2:
             raise TrackerError(f"points: expected shape (k, 2), got {points.shape}")
+        keep_out = np.empty((0, 3)) if keep_out is None else np.asarray(keep_out, dtype=float)
+        if keep_out.ndim != 2 or keep_out.shape[1] != 3 or not np.isfinite(keep_out).all():
+            raise TrackerError(f"keep_out: expected finite discs (m, 3), got shape {keep_out.shape}")
         if not (np.isfinite(stamp) and stamp >= self._stamp):
             self.counters.out_of_order += 1
             return self.tracks()
@@ -232,7 +238,7 @@ class ObjectTracker:
         unexplained = np.vstack(unexplained)
         inside = self._inside(unexplained)
         self.counters.inside += int(inside.sum())
-        self._discover(unexplained[~inside], stamp)
+        self._discover(unexplained[~inside], stamp, keep_out)
         self._merge()
         return self.tracks()
 
@@ -322,7 +328,7 @@ class ObjectTracker:
         nominal = float(np.clip(radius, prior.minimum, prior.maximum))
         return replace(self.params.fit, prior=replace(prior, nominal=nominal, spread=self.params.held_radius))
 
-    def _discover(self, points: np.ndarray, stamp: float) -> None:
+    def _discover(self, points: np.ndarray, stamp: float, keep_out: np.ndarray) -> None:
         """Add unexplained points to the pending ones; make tracks of the clusters that now fit a circle."""
         params, pending = self.params, self._pending
         pending.add(points, stamp, self.counters.readings)
@@ -339,7 +345,7 @@ class ObjectTracker:
             if not self._supported(pending.readings[members]):
                 continue
             fit = fit_circle(pending.points[members], params=params.fit)
-            if fit is None or on_bound(fit.radius, params.fit.prior) or not self._supported(
+            if fit is None or on_bound(fit, params.fit.prior) or self._overlaps(fit, keep_out) or not self._supported(
                     pending.readings[members[fit.inliers]]):
                 continue
             support = members[fit.inliers]
@@ -351,6 +357,11 @@ class ObjectTracker:
             claimed[support] = True
         pending.keep(~claimed)
         self._examined = self.counters.readings
+
+    def _overlaps(self, fit: CircleFit, keep_out: np.ndarray) -> bool:
+        """Whether the fitted disc reaches more than the gate into one of the robot's discs (x, y, r) (m, 3) [m]."""
+        gaps = np.hypot(keep_out[:, 0] - fit.centre[0], keep_out[:, 1] - fit.centre[1]) - keep_out[:, 2] - fit.radius
+        return bool((gaps < -self.params.gate).any())
 
     def _supported(self, readings: np.ndarray) -> bool:
         """Whether points with these reading numbers can make a track: ≥ ``min_points`` of them, and
@@ -387,10 +398,15 @@ class ObjectTracker:
         older.status = newer.status if older.status == "unknown" else older.status
 
 
-def on_bound(radius: float, prior: RadiusPrior) -> bool:
-    """Whether a fitted radius [m] sits on a bound of the prior: the points asked for a circle no
-    object has (the probe's own 2 cm outline traced by the contact points of a push, a wall)."""
-    return radius <= prior.minimum * (1.0 + 1e-6) or radius >= prior.maximum * (1.0 - 1e-6)
+BOUND_SIGMAS = 3.0  # a radius fewer standard deviations than this from a bound of the prior is on it
+
+
+def on_bound(fit: CircleFit, prior: RadiusPrior) -> bool:
+    """Whether a fitted radius sits on a bound of the prior, within ``BOUND_SIGMAS`` of its standard
+    deviation: the points asked for a circle no object has (the probe's own 2 cm outline traced by
+    the points near a contact, a wall), or one they cannot tell from it."""
+    margin = BOUND_SIGMAS * fit.radius_std
+    return fit.radius <= prior.minimum + margin or fit.radius >= prior.maximum - margin
 
 
 def outline_shift(points: np.ndarray, fresh: np.ndarray, centre: np.ndarray, radius: float) -> float:
