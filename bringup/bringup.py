@@ -36,6 +36,7 @@ from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all  # noqa: E4
 
 RECORDER = "recorder"
 READY_TIMEOUT = 60.0  # s of wall time for the nodes before a start_when_ready one to say they are ready
+GRAPH_FILE = REPO / "bringup" / "graph.yaml"  # the default node set
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -44,7 +45,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--scenario", default="default", help="scenario file, or name under config/scenarios")
     parser.add_argument("--record", type=Path, help="run folder for bag, summary and plot (default runs/<time>-<scenario>)")
     parser.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit [s] of the run")
-    parser.add_argument("--graph", type=Path, default=REPO / "bringup" / "graph.yaml", help="node set")
+    parser.add_argument("--graph", type=Path, default=GRAPH_FILE, help="node set")
     parser.add_argument("--mode", choices=("impedance", "admittance"), default="impedance", help="control mode")
     parser.add_argument("--fast", action="store_true", help="lock-step on sim time, as fast as the machine goes")
     parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
@@ -54,15 +55,19 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def load_graph(path: Path) -> list[NodeSpec]:
-    """The node set of a graph file."""
+def load_graph(path: Path, lockstep: bool = False) -> list[NodeSpec]:
+    """The node set of a graph file (in lock-step, a node's ``lockstep_realtime_priority`` replaces its
+    ``realtime_priority``)."""
     data = yaml.safe_load(path.read_text())
     specs = []
     for entry in data["nodes"]:
         files = [str(REPO / f) for f in entry.get("params", [])]
+        priority = entry.get("lockstep_realtime_priority" if lockstep and "lockstep_realtime_priority" in entry
+                             else "realtime_priority", 0)
         specs.append(NodeSpec(name=entry["name"], module=entry["module"], param_files=files,
-                              realtime_priority=int(entry.get("realtime_priority", 0)), nice=int(entry.get("nice", 0)),
-                              start_when_ready=bool(entry.get("start_when_ready", False))))
+                              realtime_priority=int(priority), nice=int(entry.get("nice", 0)),
+                              start_when_ready=bool(entry.get("start_when_ready", False)),
+                              joint_states=bool(entry.get("joint_states", True))))
     return specs
 
 
@@ -79,7 +84,10 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
     skin_port = free_udp_port()
     run = {
         "fake_hardware": {"scenario": scenario.source, "realtime": not args.fast, "gui": args.gui,
-                          "skin_port": skin_port},
+                          "skin_port": skin_port,
+                          # lock-step: sim time and wall time part, and the bridge's arrival estimate
+                          # needs the clock of every state; in real time 100 Hz saves CPU
+                          **({"clock_rate": 2000.0} if args.fast else {})},
         "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast},
         "planner": {"scenario": scenario.source},
         "understanding": {"table_height": scenario.table.height},
@@ -96,7 +104,7 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
         if node not in names:
             raise SystemExit(f"--param {extra!r}: node {node!r} is not in the graph {sorted(names)}")
         run.setdefault(node, {})[name] = value
-    run["fake_hardware"]["wait_for_subscribers"] = len(specs) - 1  # every other node listens to /joint_states
+    run["fake_hardware"]["wait_for_subscribers"] = sum(s.joint_states for s in specs if s.name != "fake_hardware")
     for spec in specs:
         spec.overrides.update(run.get(spec.name, {}))
 
@@ -182,7 +190,7 @@ def main(argv: list[str]) -> int:
         print(f"[bringup] error: {bag} exists already; choose another --record folder", file=sys.stderr)
         return 2
     run_dir.mkdir(parents=True, exist_ok=True)
-    specs = load_graph(args.graph)
+    specs = load_graph(args.graph, lockstep=args.fast)
     apply_overrides(specs, args, scenario, bag)
     signal.signal(signal.SIGINT, _raise_interrupted)
     signal.signal(signal.SIGTERM, _raise_interrupted)

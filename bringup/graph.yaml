@@ -2,7 +2,9 @@
 # (relative to the repository root). The bringup adds the run's own overrides (scenario, mode, bag path).
 # Scheduling (optional): realtime_priority (SCHED_FIFO 1..99) for the hardware-to-planner loop, so
 # that a busy recorder cannot delay it; nice (-20..19) for best-effort nodes. Where the OS refuses a
-# real-time priority the bringup says so and the node runs with normal scheduling.
+# real-time priority the bringup says so and the node runs with normal scheduling. joint_states
+# (default true): whether the node subscribes to /joint_states, which the fake hardware waits for.
+# lockstep_realtime_priority: the node's priority with --fast instead.
 # Start order is list order: the recorder first (it subscribes to each topic as it appears), the fake
 # hardware last and with start_when_ready: once every node before it has logged "ready" (it is
 # constructed and spinning), so the clock starts when nobody is still importing and building models.
@@ -11,6 +13,7 @@ nodes:
     module: imp_ros.nodes.recorder
     params: [config/recorder.yaml]
     nice: 5
+    lockstep_realtime_priority: 10  # lock-step: the loop answers as fast as it can and would starve it
   - name: controller
     module: imp_ros.nodes.controller
     params: [config/controller.yaml]
@@ -23,6 +26,11 @@ nodes:
     module: imp_ros.nodes.driver_bridge
     params: [config/driver_bridge.yaml]
     realtime_priority: 20
+  - name: understanding
+    module: imp_ros.nodes.understanding
+    params: [config/understanding.yaml]
+    nice: 10
+    joint_states: false           # it takes each reading's joint state from the driver bridge
   - name: fake_hardware
     module: imp_ros.nodes.fake_hardware
     params: [config/fake_hardware.yaml]

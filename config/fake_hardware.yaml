@@ -7,6 +7,7 @@ fake_hardware:
     realtime: true              # pace to the wall clock; false: lock-step, as fast as the graph goes
     lockstep_timeout: 0.5       # s wall, re-publish the state if no command answers it
     command_timeout: 0.05       # s sim, brakes engage without a fresh command
+    clock_rate: 100.0           # Hz, /clock (divides state_rate)
     ground_truth_rate: 100.0    # Hz, /ground_truth/objects
     gui: false
     wait_for_subscribers: 0     # hold time at 0 until /joint_states has this many subscribers (the bringup sets it)

@@ -8,5 +8,4 @@ understanding:
     forgetting: 1.0             # λ of the recursive least squares (1: no forgetting)
     confidence_threshold: 0.8   # σ an object's model needs before it is classified
     publish_rate: 10.0          # Hz, /understanding/objects, /contact_models, /markers
-    max_extrapolation: 0.005    # s, longest hold of the newest joint state past its stamp
     object_period: 0.05         # s of surface points the tracker takes at a time (in its own thread)

@@ -33,14 +33,9 @@ def post_run(tmp_path_factory) -> Path:
     scenario = yaml.safe_load((REPO / "config" / "scenarios" / "fixed_post.yaml").read_text())
     scenario["time_limit"] = 6.0
     (folder / "post.yaml").write_text(yaml.safe_dump(scenario))
-    graph = yaml.safe_load((REPO / "bringup" / "graph.yaml").read_text())  # the default graph + understanding
-    graph["nodes"].insert(-1, {"name": "understanding", "module": "imp_ros.nodes.understanding",
-                               "params": ["config/understanding.yaml"], "nice": 10})
-    (folder / "graph.yaml").write_text(yaml.safe_dump(graph))
     result = subprocess.run(
         [sys.executable, str(REPO / "bringup" / "bringup.py"), "--scenario", str(folder / "post.yaml"),
-         "--graph", str(folder / "graph.yaml"), "--record", str(folder / "run"), "--fast", "--no-plot",
-         "--timeout", "120"],
+         "--record", str(folder / "run"), "--fast", "--no-plot", "--timeout", "120"],
         capture_output=True, text=True, timeout=180)
     assert "run over: timeout (scenario time limit" in result.stdout, result.stdout[-3000:] + result.stderr[-2000:]
     return folder / "run" / "bag"

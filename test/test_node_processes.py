@@ -97,3 +97,16 @@ def test_staged_start_names_a_node_that_exits_or_stays_silent(sleeper_module):
     finally:
         failing.stop(timeout=2.0)
         silent.stop(timeout=2.0)
+
+
+def test_the_default_graph_lists_every_node_with_its_scheduling_for_each_mode():
+    from bringup import GRAPH_FILE, load_graph
+
+    live, lockstep = load_graph(GRAPH_FILE), load_graph(GRAPH_FILE, lockstep=True)
+    assert [s.name for s in live] == ["recorder", "controller", "planner", "driver_bridge", "understanding",
+                                      "fake_hardware"]
+    recorder = {s.name: s for s in live}["recorder"], {s.name: s for s in lockstep}["recorder"]
+    assert (recorder[0].realtime_priority, recorder[0].nice) == (0, 5)  # real time: best effort
+    assert recorder[1].realtime_priority == 10  # lock-step: above the understanding, below the loop
+    assert [s.name for s in live if not s.joint_states] == ["understanding"]
+    assert live[-1].start_when_ready

@@ -208,6 +208,25 @@ def test_world_positions_are_the_taxel_kinematics_at_the_interpolated_joint_stat
     assert moved > 0.01, "the arm moves: positions must follow it"
 
 
+def test_a_reading_carries_the_joint_state_interpolated_at_its_stamp(stream, layout, calibration):
+    rate = np.array([0.3, -0.1, 0.2, 0.0, 0.5, -0.4])  # rad/s at T0, T0 + 2 ms: 2×, 3× that
+    assert stream.add_joint_state(T0, ROBOT_JOINTS, joints(T0), velocities=2.0 * rate)
+    assert stream.add_joint_state(T0 + 0.002, ROBOT_JOINTS, joints(T0 + 0.002), velocities=3.0 * rate)
+    reading = stream.receive_datagram(Device(layout, calibration).frame(T0 + 0.001), T0 + 0.001 + LATENCY, 0.0)
+    np.testing.assert_allclose(reading.joint_positions, joints(reading.stamp), atol=1e-12)
+    weight = (reading.stamp - T0) / 0.002
+    np.testing.assert_allclose(reading.joint_velocities, (2.0 + weight) * rate, atol=1e-12)
+    assert not stream.add_joint_state(T0 + 0.003, ROBOT_JOINTS, joints(T0 + 0.003), velocities=rate[:5])
+    assert not stream.add_joint_state(T0 + 0.003, ROBOT_JOINTS, joints(T0 + 0.003), velocities=rate * np.nan)
+
+
+def test_without_velocities_in_the_joint_states_a_reading_has_none(stream, layout, calibration):
+    for t in (T0, T0 + 0.002):
+        assert stream.add_joint_state(t, ROBOT_JOINTS, joints(t))
+    reading = stream.receive_datagram(Device(layout, calibration).frame(T0 + 0.001), T0 + 0.001 + LATENCY, 0.0)
+    assert reading.joint_velocities is None and reading.joint_positions is not None
+
+
 def test_joint_states_in_another_order_are_reordered_by_name(stream, layout, calibration, robot):
     order = [3, 0, 5, 1, 4, 2]
     names = [ROBOT_JOINTS[i] for i in order] + ["gripper_joint"]

@@ -56,6 +56,7 @@ class NodeSpec:
     realtime_priority: int = 0  # SCHED_FIFO priority 1..99; 0: normal scheduling
     nice: int = 0  # -20..19, for normal scheduling
     start_when_ready: bool = False  # start it once every node started before it is ready
+    joint_states: bool = True  # it subscribes to /joint_states (the fake hardware waits for it)
 
     def __post_init__(self) -> None:
         if not 0 <= self.realtime_priority <= 99:

@@ -166,8 +166,8 @@ class DriverBridgeNode(Node):
                         else self.stream.receive_stream(chunk, arrival, steady))
             for reading in readings:
                 if reading is not None:
-                    self.taxels_pub.publish(to_msg(reading))
-                    self.contacts_pub.publish(to_msg(reading.contacts()))
+                    self.taxels_pub.publish(to_msg(reading, self.stream.joint_names))
+                    self.contacts_pub.publish(to_msg(reading.contacts(), self.stream.joint_names))
                     self.stream.record_latency(time.monotonic() - steady)
 
     def _transport_failed(self, error: Exception) -> None:
@@ -194,8 +194,8 @@ class DriverBridgeNode(Node):
 
     # --- executor callbacks ---------------------------------------------------------------------------
     def on_joint_state(self, msg: JointState) -> None:
-        """Joint positions for the spatial mapping (bad ones are counted by the stream)."""
-        self.stream.add_joint_state(to_seconds(msg.header.stamp), msg.name, msg.position, time.monotonic())
+        """Joint positions for the spatial mapping, velocities for the readings (bad ones are counted by the stream)."""
+        self.stream.add_joint_state(to_seconds(msg.header.stamp), msg.name, msg.position, time.monotonic(), msg.velocity)
 
     def publish_stale(self) -> None:
         """While stale: the last values, stale=True, status 0, and no contacts."""
@@ -203,8 +203,8 @@ class DriverBridgeNode(Node):
             return
         reading = self.stream.stale_reading()
         if reading is not None:
-            self.taxels_pub.publish(to_msg(reading))
-            self.contacts_pub.publish(to_msg(reading.subset(np.zeros(reading.ids.size, bool))))
+            self.taxels_pub.publish(to_msg(reading, self.stream.joint_names))
+            self.contacts_pub.publish(to_msg(reading.subset(np.zeros(reading.ids.size, bool)), self.stream.joint_names))
 
     def on_tare(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """Re-zero the force offsets now, or say why not (reason and taxel ids)."""

@@ -1,6 +1,8 @@
 """Fake hardware node: the PyBullet arm, table and objects standing in for the real robot.
 
-Publishes /clock, /joint_states (position, velocity, effort) at ``state_rate``, the objects' true
+Publishes /joint_states (position, velocity, effort) at ``state_rate``, /clock at ``clock_rate`` (every
+rclpy subscriber costs ~0.2 ms of CPU per message here, and the nodes that run on sim time need
+the clock only for their timers and receive stamps), the objects' true
 poses on /ground_truth/objects (evaluation only) and /diagnostics. Takes joint effort or velocity
 commands on /joint_command (sensor_msgs/JointState, stamped with the state they answer).
 Stands in for the TacSuit skin controller too: at ``skin_rate`` it senses the simulated skin
@@ -41,7 +43,8 @@ from imp_ros.sim.world import SimWorld
 PARAMS = [
     Param("scenario", "default", "scenario file or name under config/scenarios"),
     Param("physics_rate", 1000.0, "physics steps per second [Hz]", 100.0, 10000.0),
-    Param("state_rate", 500.0, "rate of /joint_states and /clock [Hz]; divides physics_rate", 50.0, 2000.0),
+    Param("state_rate", 500.0, "rate of /joint_states [Hz]; divides physics_rate", 50.0, 2000.0),
+    Param("clock_rate", 100.0, "rate of /clock [Hz]; divides state_rate (above it: with every state)", 10.0, 2000.0),
     Param("realtime", True, "pace to the wall clock; false: lock-step with the controller, as fast as it goes"),
     Param("lockstep_timeout", 0.5, "wall time [s] to wait for a command before re-publishing the state", 0.01, 10.0),
     Param("command_timeout", 0.05, "sim time [s] without a fresh command before the brakes engage", 0.001, 1.0),
@@ -85,6 +88,7 @@ class FakeHardware(Node):
         self.physics_index = 0
         self.skin_frames: list[bytes] = []  # encoded frames waiting for the next state
         self.states_per_truth = max(1, int(round(p["state_rate"] / p["ground_truth_rate"])))
+        self.states_per_clock = max(1, int(round(p["state_rate"] / p["clock_rate"])))
         self.states_per_diagnostic = int(round(p["state_rate"]))
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
         self.state_pub = self.create_publisher(JointState, "/joint_states", 10)
@@ -137,7 +141,8 @@ class FakeHardware(Node):
     def publish_state(self) -> None:
         """Publish /clock and /joint_states for the current instant (and the periodic extras)."""
         stamp = to_time_msg(self.sim_time)
-        self.clock_pub.publish(Clock(clock=stamp))
+        if self.index % self.states_per_clock == 0:
+            self.clock_pub.publish(Clock(clock=stamp))
         q, v, effort = self.world.joint_state()
         msg = JointState(name=self.joint_names, position=q.tolist(), velocity=v.tolist(), effort=effort.tolist())
         msg.header.stamp = stamp

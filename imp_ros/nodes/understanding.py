@@ -1,7 +1,8 @@
 """Environment understanding node: skin taxels + joint states → objects and their contact models (paper III-A).
 
-Subscribes /skin/taxels (imp_msgs/TaxelArray, from the driver bridge) and /joint_states; each reading
-goes, with the joint state interpolated at its sensed stamp, through ``EnvironmentModel``
+Subscribes /skin/taxels (imp_msgs/TaxelArray, from the driver bridge); each reading goes, with the
+joint state the bridge placed it with (interpolated at its sensed stamp; so no /joint_states here,
+whose 500 Hz would cost this node a tenth of a core), through ``EnvironmentModel``
 (imp_ros/core/understanding/environment.py): its contact path in the callback, its surface points
 to a worker thread that runs the object tracker on ``object_period`` s of them at a time (a refit
 costs milliseconds; objects move slowly, contacts must not wait for them). Python's thread switch
@@ -14,8 +15,8 @@ that. Publishes at ``publish_rate`` (steady clock):
     /diagnostics                   counters, the cost per reading (compute_*) and per tracker update
                                    (objects_*), median and p99
 
-Readings whose arrays disagree, or with no joint state at their stamp, are dropped and counted; so are
-the readings it never saw because it fell behind (gaps in the frames' sequence numbers).
+Readings whose arrays disagree, or without a joint state (positions and velocities), are dropped and
+counted; so are the readings it never saw because it fell behind (gaps in the frames' sequence numbers).
 """
 
 from __future__ import annotations
@@ -29,17 +30,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from imp_msgs.msg import ContactModels, ObjectList, TaxelArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
-from imp_ros.core.skin.joint_state_history import JointStateHistory
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
-from imp_ros.core.skin.taxel_stream import joint_index
 from imp_ros.core.understanding.classification import ClassifierParams
 from imp_ros.core.understanding.environment import EnvironmentModel, EnvironmentParams
-from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg
+from imp_ros.nodes.conversions import diagnostics, to_time_msg
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
 from imp_ros.nodes.skin_messages import from_msg
@@ -52,7 +50,6 @@ PARAMS = [
     Param("forgetting", 1.0, "forgetting factor λ of the recursive least squares", 0.9, 1.0),
     Param("confidence_threshold", 0.8, "an object is classified once its confidence σ reaches this", 0.0, 1.0),
     Param("publish_rate", 10.0, "rate of the object list, contact models and markers [Hz]", 0.5, 100.0),
-    Param("max_extrapolation", 0.005, "longest hold of the newest joint state past its stamp [s]", 0.0, 0.1),
     Param("object_period", 0.05, "the tracker takes this long of surface points at a time [s]", 0.005, 1.0),
 ]
 SWITCH_INTERVAL = 0.0002  # s, Python's thread switch interval in this node (default 0.005)
@@ -118,36 +115,22 @@ class UnderstandingNode(Node):
         self.model = EnvironmentModel(robot, layout, params)
         sys.setswitchinterval(SWITCH_INTERVAL)
         self.objects = ObjectWorker(self.model, p["object_period"])
-        self.positions = JointStateHistory(1024, p["max_extrapolation"])
-        self.velocities = JointStateHistory(1024, p["max_extrapolation"])
         self.timer = CycleTimer()
-        self.dropped = {"malformed": 0, "no_joint_state": 0, "bad_joint_states": 0, "missed_readings": 0}
+        self.dropped = {"malformed": 0, "no_joint_state": 0, "missed_readings": 0}
         self.last_sequence: int | None = None
         self.last_stamp = 0.0
         self.objects_pub = self.create_publisher(ObjectList, "/understanding/objects", 10)
         self.models_pub = self.create_publisher(ContactModels, "/understanding/contact_models", 10)
         self.markers_pub = self.create_publisher(MarkerArray, "/understanding/markers", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/joint_states", self.on_joint_state, 10)
         self.create_subscription(TaxelArray, "/skin/taxels", self.on_taxels, 10)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / p["publish_rate"], self.publish_state, clock=steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
 
-    def on_joint_state(self, msg: JointState) -> None:
-        """Joint positions and velocities, in the robot's order, for the readings' stamps."""
-        index = joint_index(msg.name, self.joint_names)
-        q, v = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
-        if index is None or q.shape != (len(msg.name),) or v.shape != q.shape:
-            self.dropped["bad_joint_states"] += 1
-            return
-        stamp = to_seconds(msg.header.stamp)
-        if not (self.positions.add(stamp, q[index]) and self.velocities.add(stamp, v[index])):
-            self.dropped["bad_joint_states"] += 1
-
     def on_taxels(self, msg: TaxelArray) -> None:
         """One reading through the environment model."""
-        reading = from_msg(msg)
+        reading = from_msg(msg, self.joint_names)
         if reading is None:
             self.dropped["malformed"] += 1
             return
@@ -155,8 +138,8 @@ class UnderstandingNode(Node):
             if self.last_sequence is not None and reading.sequence > self.last_sequence + 1:
                 self.dropped["missed_readings"] += reading.sequence - self.last_sequence - 1  # queue overflowed
             self.last_sequence = reading.sequence
-        q, v = self.positions.at(reading.stamp), self.velocities.at(reading.stamp)
-        if q is None or v is None:
+        q, v = reading.joint_positions, reading.joint_velocities
+        if q is None or v is None or not (np.isfinite(q).all() and np.isfinite(v).all()):
             self.dropped["no_joint_state"] += 1
             return
         with self.timer:

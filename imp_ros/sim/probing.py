@@ -192,7 +192,7 @@ def probe_readings(spec: ObjectSpec, duration: float, seed: int, params: ProbePa
             time = world.time
             q, v, _ = world.joint_state()
             if step % steps_per_control == 0:  # the joint state of this instant first, as the fake hardware does
-                stream.add_joint_state(time, names, q, steady_time=time)
+                stream.add_joint_state(time, names, q, steady_time=time, velocities=v)
                 tool_position, tool_velocity = setup.robot.tool_motion(q, v)
                 force = probing_force(params, start, direction, time, tool_position[:2], tool_velocity[:2])
                 controller.set_planar_force(force, time)

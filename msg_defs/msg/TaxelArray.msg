@@ -18,3 +18,9 @@ float32[] proximity      # m, distance along the normal to the nearest surface; 
                          # NaN: invalid taxel
 float32[] force          # N, contact force on the taxel (>= 0); NaN: invalid taxel
 uint8[] status           # VALID | NEAR | CONTACT bits
+
+# The robot's joint state at header.stamp (interpolated from /joint_states) that placed the taxels:
+# what a consumer of contacts needs at the sensing instant without a joint-state history of its own.
+string[] joint_names
+float64[] joint_positions   # rad
+float64[] joint_velocities  # rad/s; empty when the joint states had no velocities

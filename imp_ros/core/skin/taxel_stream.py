@@ -7,8 +7,10 @@ on received bytes):
 2. sequence (``SequenceTracker``): duplicates and late frames dropped; a restart re-bases the clock map
 3. time alignment (``ClockAlignment.update(d, a)``): sensed stamp t = d (1 + drift) + offset [s]
 4. calibration (``to_si``): proximity d_i [m] (+inf: nothing in range), force f_i [N]; NaN if invalid
-5. joint positions q(t) [rad] (``JointStateHistory``, interpolated, held ≤ max_extrapolation after
-   the newest state); none at t → dropped, counted in ``no_joint_state``
+5. joint positions q(t) [rad] and velocities q̇(t) [rad/s] (``JointStateHistory``, interpolated, held
+   ≤ max_extrapolation after the newest state); none at t → dropped, counted in ``no_joint_state``.
+   The reading carries them (``joint_positions``, ``joint_velocities``): what placed its taxels, and
+   what a consumer of contacts needs at the sensing instant without a joint-state history of its own
 6. spatial mapping (``TaxelKinematics``): W_p_i = W_T_J(q(t)) · J_p_i, W_n_i = W_R_J(q(t)) · J_n_i
 7. status bits: VALID (finite reading), NEAR (d_i < the taxel's proximity range), CONTACT
    (f_i > contact_force_threshold), the bits of imp_msgs/TaxelArray
@@ -108,6 +110,8 @@ class TaxelReading:
     force: np.ndarray  # (N,) N, ≥ 0; NaN invalid
     status: np.ndarray  # (N,) uint8 STATUS_* bits
     stale: bool = False  # the last values of a stream that stopped (status 0)
+    joint_positions: np.ndarray | None = None  # (n,) rad, q(stamp) in the robot's joint order
+    joint_velocities: np.ndarray | None = None  # (n,) rad/s, q̇(stamp); None when the joint states had none
 
     def subset(self, rows: np.ndarray) -> TaxelReading:
         """The reading restricted to the taxels at ``rows`` (indices or a boolean mask)."""
@@ -215,6 +219,7 @@ class TaxelStream:
         self._history = JointStateHistory(params.history_capacity, params.max_extrapolation)
         self._newest_joint_stamp = -math.inf
         self._newest_joint_steady = -math.inf  # steady time of its arrival
+        self._velocities_known = False  # the newest joint state had velocities
         self._names: tuple[str, ...] = ()
         self._index: np.ndarray | None = None
         self._recent: deque[_RawSample] = deque(maxlen=MAX_TARE_FRAMES)
@@ -223,6 +228,11 @@ class TaxelStream:
         self._last_steady = -math.inf  # steady time of the newest reading
         self._previous: tuple[float, dict[str, int]] | None = None  # (steady time, counts) of the last health
         self._lock = threading.Lock()
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The robot's joints, in the order of the readings' joint states."""
+        return self._joint_names
 
     # --- joint states -----------------------------------------------------------------------------
     def _robot_order(self, names: Sequence[str]) -> np.ndarray | None:
@@ -233,23 +243,27 @@ class TaxelStream:
         return self._index
 
     def add_joint_state(self, stamp: float, names: Sequence[str], positions: Sequence[float],
-                        steady_time: float = -math.inf) -> bool:
-        """Store the robot's joint positions [rad] measured at ``stamp`` [s] (any joint order, by name),
-        arrived at ``steady_time`` [s] (for ``arrival_estimate``; −inf: unknown); False, and counted, when refused."""
-        values = np.asarray(positions, dtype=float)
+                        steady_time: float = -math.inf, velocities: Sequence[float] = ()) -> bool:
+        """Store the robot's joint positions [rad] and velocities [rad/s] (none: empty) measured at
+        ``stamp`` [s] (any joint order, by name), arrived at ``steady_time`` [s] (for
+        ``arrival_estimate``; −inf: unknown); False, and counted, when refused."""
+        values, rates = np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float)
         with self._lock:
             index = self._robot_order(names)
-            if index is None or values.shape != (len(names),) or not math.isfinite(stamp) \
-                    or not np.all(np.isfinite(values[index])):
+            if index is None or values.shape != (len(names),) or rates.shape not in ((0,), values.shape) \
+                    or not math.isfinite(stamp) or not np.all(np.isfinite(values[index])) \
+                    or not np.all(np.isfinite(rates[index] if rates.size else 0.0)):
                 self.counters.bad_joint_states += 1
                 return False
+            state = np.concatenate([values[index], rates[index] if rates.size else np.zeros(len(index))])
             if stamp < self._newest_joint_stamp - JOINT_CLOCK_JUMP:
                 self.counters.joint_clock_resets += 1
                 self._history = JointStateHistory(self.params.history_capacity, self.params.max_extrapolation)
-            if not self._history.add(stamp, values[index]):
+            if not self._history.add(stamp, state):
                 self.counters.joint_states_out_of_order += 1
                 return False
             self._newest_joint_stamp, self._newest_joint_steady = stamp, steady_time
+            self._velocities_known = bool(rates.size)
             return True
 
     # --- frames -----------------------------------------------------------------------------------
@@ -267,7 +281,7 @@ class TaxelStream:
         return [self._finish(*a) for a in accepted if a is not None]
 
     def _accept(self, frame: SkinFrame, arrival_time: float, steady_time: float) -> _Accepted | None:
-        """Steps 2–5 under the lock: (frame, stamp, q, proximity, force, valid), or None (counted)."""
+        """Steps 2–5 under the lock: (frame, stamp, [q, q̇], proximity, force, valid), or None (counted)."""
         verdict = self._sequence.observe(frame.sequence)
         if not verdict.accepted:
             return None
@@ -286,25 +300,29 @@ class TaxelStream:
                 return None
         self._keep_for_tare(frame, steady_time)
         stamp = self._alignment.to_ros(frame.device_time)
-        q = self._history.at(stamp)
-        if q is None:
+        state = self._history.at(stamp)  # q, then q̇ (zeros when the joint states have none)
+        if state is None:
             self.counters.no_joint_state += 1
             return None
+        if not self._velocities_known:
+            state = np.concatenate([state[:len(state) // 2], np.full(len(state) // 2, np.nan)])
         proximity, force = to_si(self.calibration, frame.raw_proximity, frame.raw_force, frame.valid)
         valid = np.isfinite(force)
         self.counters.readings += 1
         self.counters.invalid_taxels += int(valid.size - np.count_nonzero(valid))
         self._last_steady = steady_time
-        return frame, stamp, q, proximity, force, valid
+        return frame, stamp, state, proximity, force, valid
 
-    def _finish(self, frame: SkinFrame, stamp: float, q: np.ndarray, proximity: np.ndarray, force: np.ndarray,
+    def _finish(self, frame: SkinFrame, stamp: float, state: np.ndarray, proximity: np.ndarray, force: np.ndarray,
                 valid: np.ndarray) -> TaxelReading:
         """Steps 6–7, outside the lock (the kinematics is this thread's own)."""
+        q, v = np.split(state, 2)
         positions, normals = self._kinematics.world_taxels(q)
         near = valid & (proximity < self.layout.proximity_range)
         contact = valid & (force > self.params.contact_force_threshold)
         status = (STATUS_VALID * valid + STATUS_NEAR * near + STATUS_CONTACT * contact).astype(np.uint8)
-        reading = TaxelReading(stamp, frame.sequence, self.layout.ids, positions, normals, proximity, force, status)
+        reading = TaxelReading(stamp, frame.sequence, self.layout.ids, positions, normals, proximity, force, status,
+                               joint_positions=q, joint_velocities=v if np.isfinite(v).all() else None)
         with self._lock:
             self._last = reading
         return reading
