@@ -5,7 +5,9 @@
     skin     frame codec (target ≥ 20,000 frames/s parsed, 256 taxels), taxel kinematics, clock
              alignment, simulated skin cost per frame
     understanding  contact-model estimation cost and accuracy (synthetic), object tracker cost and circle
-             accuracy, probing ≥ 100 random objects in the simulator (K, D errors, classification; ~3 min)
+             accuracy, the node's model per reading and per tracker update on simulated readings (target
+             p99 < 1 ms per reading), probing ≥ 100 random objects in the simulator (K, D errors,
+             classification; ~3 min)
     graph    the running graph in real time: planner period jitter p99 (target < 1.5 ms), fake-hardware
              overruns and sim/wall ratio, recorder completeness
 """
@@ -136,10 +138,11 @@ def bench_understanding() -> None:
     """Environment understanding's parts: estimation, objects from proximity, probing in the simulator."""
     from imp_ros.core.understanding.estimation_benchmark import bench_estimation
     from imp_ros.core.understanding.objects_benchmark import bench_objects
+    from imp_ros.sim.environment_benchmark import bench_environment
     from imp_ros.sim.probing_benchmark import bench_probing
 
     for name, result in (("estimation", bench_estimation()), ("objects", bench_objects()),
-                         ("probing", bench_probing())):
+                         ("node model", bench_environment()), ("probing", bench_probing())):
         print(f"understanding: {name}: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items()))
 
 
@@ -167,7 +170,7 @@ def bench_graph(scenario: str = "default") -> None:
                                  for _, m in read_topic(bag, "/skin/taxels") if not m.stale])
     latest = {name: statuses[-1] for name, statuses in history.items()}
     planner, hardware, controller = latest.get("planner", {}), latest.get("fake_hardware", {}), latest.get("controller", {})
-    bridge = latest.get("driver_bridge", {})
+    bridge, understanding = latest.get("driver_bridge", {}), latest.get("understanding", {})
     print(f"graph: planner period jitter median {planner.get('period_jitter_median_ms')} ms, "
           f"p99 {planner.get('period_jitter_p99_ms')} ms (last 2000 ticks); planner tick p99 "
           f"{planner.get('compute_p99_ms')} ms; controller cycle p99 {controller.get('compute_p99_ms')} ms")
@@ -181,6 +184,10 @@ def bench_graph(scenario: str = "default") -> None:
           f"p99 {bridge.get('latency_p99_ms')} ms (last 2000 frames); {bridge.get('frames_ok')} frames, "
           f"{bridge.get('no_joint_state')} without joint state; sensed-stamp error after the first quarter "
           f"median {np.median(settled):.3f} ms, p99 {np.percentile(settled, 99):.3f} ms, max {settled.max():.3f} ms")
+    print(f"graph: understanding per reading median {understanding.get('compute_median_ms')} ms, p99 "
+          f"{understanding.get('compute_p99_ms')} ms; tracker update (own thread) median "
+          f"{understanding.get('objects_median_ms')} ms, p99 {understanding.get('objects_p99_ms')} ms; "
+          f"{understanding.get('readings')} readings, {understanding.get('missed_readings')} missed")
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     print(f"graph: /joint_states in the bag at {rate:.1f} Hz ({len(stamps)} messages over {stamps[-1] - stamps[0]:.1f} s)")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import random
+import subprocess
 import tempfile
 import time
 from collections.abc import Iterator
@@ -85,6 +86,14 @@ def graph() -> Iterator[Graph]:
         yield nodes
     finally:
         nodes.stop()
+
+
+def kill_children(children: list[subprocess.Popen], timeout: float) -> None:
+    """Kill every child process still running, then reap each (at most ``timeout`` [s] apiece)."""
+    for child in children:
+        if child.poll() is None:
+            child.kill()
+        child.wait(timeout)
 
 
 def wait_until(condition, timeout: float, spin=None, what: str = "condition") -> None:

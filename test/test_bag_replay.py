@@ -37,6 +37,7 @@ from imp_ros.bag.replay import (
 from imp_ros.bag.typestore import make_typestore
 from imp_ros.bag.writer import RunBagWriter, offered_qos
 from test_core_imports_no_rclpy import ROOT, forbidden_imports, loaded_forbidden
+from conftest import kill_children
 
 STORE = make_typestore()
 T0 = 100 * 10**9  # ns, first timestamp of the test bags (sim time)
@@ -325,10 +326,7 @@ def ros(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[Repla
     try:
         yield graph, node
     finally:
-        for child in graph.children:
-            if child.poll() is None:
-                child.kill()
-            child.wait(PROCESS_TIMEOUT)
+        kill_children(graph.children, PROCESS_TIMEOUT)
         node.destroy_node()
         rclpy.shutdown(context=context)
 

@@ -23,6 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from imp_ros.bag.reader import read_topic
+from conftest import kill_children
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDER = [sys.executable, '-m', 'imp_ros.nodes.recorder', '--ros-args']
@@ -73,10 +74,7 @@ def graph(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Graph]:
     try:
         yield test_graph
     finally:
-        for child in test_graph.children:
-            if child.poll() is None:
-                child.kill()
-            child.wait(PROCESS_TIMEOUT)
+        kill_children(test_graph.children, PROCESS_TIMEOUT)
         node.destroy_node()
         rclpy.shutdown(context=context)
 

@@ -4,23 +4,27 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Callable
 
 import numpy as np
 
 
 class CycleTimer:
-    """Context manager timing each cycle; keeps the last ``window`` durations [s]."""
+    """Context manager timing each cycle on ``clock`` (wall time; ``time.thread_time``: the CPU time of
+    the calling thread, which leaves out the time a best-effort thread waits while others run);
+    keeps the last ``window`` durations [s]."""
 
-    def __init__(self, window: int = 2000) -> None:
+    def __init__(self, window: int = 2000, clock: Callable[[], float] = time.perf_counter) -> None:
         self.durations: deque[float] = deque(maxlen=window)
+        self._clock = clock
         self._start = 0.0
 
     def __enter__(self) -> "CycleTimer":
-        self._start = time.perf_counter()
+        self._start = self._clock()
         return self
 
     def __exit__(self, *_: object) -> None:
-        self.durations.append(time.perf_counter() - self._start)
+        self.durations.append(self._clock() - self._start)
 
     def summary(self, name: str = "compute") -> dict[str, float]:
         """Median and p99 of the kept durations [ms], as ``<name>_median_ms`` and ``<name>_p99_ms``."""

@@ -13,7 +13,8 @@ that. Publishes at ``publish_rate`` (steady clock):
     /understanding/contact_models  imp_msgs/ContactModels: θ = [K, D, C], covariance, J1, σ, class, pairs
     /understanding/markers         visualization_msgs/MarkerArray: a cylinder per object, coloured by class
     /diagnostics                   counters, the cost per reading (compute_*) and per tracker update
-                                   (objects_*), median and p99
+                                   (objects_*), median and p99, in CPU time: this best-effort node is
+                                   preempted by the real-time loop, which wall time would count
 
 Readings whose arrays disagree, or without a joint state (positions and velocities), are dropped and
 counted; so are the readings it never saw because it fell behind (gaps in the frames' sequence numbers).
@@ -24,6 +25,7 @@ from __future__ import annotations
 import queue
 import sys
 import threading
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -63,7 +65,7 @@ class ObjectWorker:
 
     def __init__(self, model: EnvironmentModel, period: float) -> None:
         self.model, self.period = model, period
-        self.timer = CycleTimer()
+        self.timer = CycleTimer(clock=time.thread_time)
         self._inbox: queue.SimpleQueue[tuple[float, np.ndarray, np.ndarray]] = queue.SimpleQueue()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="objects", daemon=True)
@@ -115,7 +117,7 @@ class UnderstandingNode(Node):
         self.model = EnvironmentModel(robot, layout, params)
         sys.setswitchinterval(SWITCH_INTERVAL)
         self.objects = ObjectWorker(self.model, p["object_period"])
-        self.timer = CycleTimer()
+        self.timer = CycleTimer(clock=time.thread_time)
         self.dropped = {"malformed": 0, "no_joint_state": 0, "missed_readings": 0}
         self.last_sequence: int | None = None
         self.last_stamp = 0.0
