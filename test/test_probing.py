@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from imp_ros.core.scenario import ObjectSpec
+from imp_ros.core.understanding.classification import ClassifierParams
 from imp_ros.sim.probing import SkinSetup, default_setup, probe_object
 
 DURATION = 4.0  # s of sim time per object (~1.6 s wall)
@@ -41,8 +42,8 @@ def test_probing_finds_the_class_and_the_stiffness_and_confidence_rises(setup, s
     sigma = history[:, 1]
     if spec.kind == "elastic":
         assert result.estimate.stiffness == pytest.approx(spec.stiffness, rel=0.10)
-    if spec.kind == "fixed":
-        assert np.all(sigma < 0.8), "Δx is not excited: θ is not identifiable and the confidence says so"
+    if spec.kind == "fixed":  # only the skin gives (10 kN/m, sim.world): under 1 mm at 7 N, well inside the 2 mm
+        assert np.ptp([p.displacement for p in result.pairs]) < 0.5 * ClassifierParams().fixed_displacement
         return
     tenth = max(1, len(sigma) // 10)
     assert sigma[0] == 0.0, "no confidence from the first few pairs"

@@ -8,26 +8,16 @@ joint states, arriving at the instant it was sensed (``transport_latency`` 0); e
 time-aligned reading and the joint state of its stamp → ``ContactPairBuilder`` → pairs; the pairs →
 batch estimate of θ = [K, D, C] and its confidence as pairs accumulate → class.
 
-The probing force (our choice, not the paper's), along the push direction n from the robot base to
-the object, with a viscous term so that the arm has a speed limit in free space (impedance mode has
-no planar damping of its own) and a lateral spring that keeps the tool on the line to the object's
-centre (without it the round tool slid around small objects, the classic instability of pushing a
-convex body, and K came out up to 90 % low):
-
-    F*(t) = (F₀ + F₁ sin 2π f t) n − k_l e_⊥ − b ẋ_tool,xy     (e_⊥: the tool's offset across n)
-
-F₀ > F₁ > 0 keeps the arm pressing (never pulls away); F₀ + F₁ = 7 N is under the safe ~15 N and
-above the classifier's 5 N for a fixed object, and compresses the stiffest spring (2000 N/m) by
-3.5 mm, above its 2 mm fixed-object displacement; the softest (50 N/m) by 14 cm.
-Why f = 0.5 Hz, slow: the skin measures the force on the object, which includes its inertia m ẍ;
-for a sinusoid, ẍ = −ω² Δx, so the regression reads K − m ω² instead of K (ω = π rad/s, m = 0.2 kg:
-2 N/m, 4 % of the softest K = 50 N/m). Friction with the table μ m g sign(ẋ) is in phase with ẋ,
-not with Δx: it goes into D (and C while the object slides one way), not into K. Δx and ẋ are in
-quadrature, so K and D are separable. A movable object slides at about (F − μ m g)/b the whole
-time; a fixed one is pressed between 1 and 7 N. The force ramps up over ``ramp`` from a tool
-``gap`` short of the object: hitting it at speed made light objects bounce off and the contact
-flicker. A movable object's sliding force μ m g must be well above the skin's contact threshold
-(0.2 N), or the contact flickers as well.
+The probing force is the planner's (``core.planning.probing.probing_force``, where it is derived),
+along the push direction n from the robot base to the object. F₀ + F₁ = 7 N is above the
+classifier's 5 N for a fixed object and compresses the stiffest spring (2000 N/m) by 3.5 mm, above
+its 2 mm fixed-object displacement; the softest (50 N/m) by 14 cm. Friction with the table
+μ m g sign(ẋ) is in phase with ẋ, not with Δx: it goes into D (and C while the object slides one
+way), not into K. A movable object slides at about (F − μ m g)/b the whole time; a fixed one is
+pressed between 1 and 7 N. The force ramps up over ``ramp`` from a tool ``gap`` short of the
+object: hitting it at speed made light objects bounce off and the contact flicker. A movable
+object's sliding force μ m g must be well above the skin's contact threshold (0.2 N), or the
+contact flickers as well.
 
 The builder gets the joint state (q, q̇) measured at the sensing instant (in the graph: the joint
 state interpolated at the reading's stamp). The estimate uses the pairs of the longest contact
@@ -44,6 +34,7 @@ import numpy as np
 from imp_ros.core.control.controller import ControllerParams, LowLevelController
 from imp_ros.core.control.inverse_kinematics import solve_tool_down
 from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.planning.probing import ProbingParams, probing_force
 from imp_ros.core.robot_config import RobotConfig, load_robot_config
 from imp_ros.core.scenario import ObjectSpec, Scenario, Table
 from imp_ros.core.skin.calibration import Calibration, default_calibration_path, load_calibration
@@ -62,15 +53,9 @@ CONFIDENCE_EVERY = 10  # pairs between two entries of the confidence history
 
 @dataclass(frozen=True)
 class ProbeParams:
-    """Probing settings: forces [N], frequency [Hz], damping [N·s/m], lateral stiffness [N/m], ramp [s],
-    gap [m], periods [s]."""
+    """Probing settings: the planner's probing force (``core.planning.probing``), gap [m], periods [s]."""
 
-    mean_force: float = 4.0  # F₀
-    force_amplitude: float = 3.0  # F₁
-    frequency: float = 0.5  # f
-    damping: float = 60.0  # b
-    lateral_stiffness: float = 300.0  # k_l [N/m], holds the tool on the line to the object's centre
-    ramp: float = 0.5  # s, soft start of the force
+    force: ProbingParams = field(default_factory=ProbingParams)
     gap: float = 0.002  # tool surface to object surface at the start
     physics_step: float = 0.001
     control_period: float = 0.002
@@ -118,18 +103,6 @@ def start_pose(setup: SkinSetup, spec: ObjectSpec, gap: float, table_height: flo
     tip = centre - (spec.radius + setup.config.tool.radius + gap) * n
     position = np.array([tip[0], tip[1], table_height + setup.config.tool_height])
     return solve_tool_down(setup.robot, position, setup.config.home_yaw, np.array(setup.config.joint_guess)), n
-
-
-def probing_force(params: ProbeParams, start: np.ndarray, direction: np.ndarray, time: float,
-                  tool_position: np.ndarray, tool_velocity: np.ndarray) -> np.ndarray:
-    """F* [N] (2,) at ``time`` [s]: s(t) (F₀ + F₁ sin 2π f t) n − k_l e − b ẋ, s(t) = min(1, t / ramp) the
-    soft start, e the tool's offset across n from the line through ``start`` [m] (2,); ``tool_position``
-    [m] and ``tool_velocity`` [m/s], (2,) each."""
-    ramp = min(1.0, time / params.ramp)
-    magnitude = params.mean_force + params.force_amplitude * np.sin(2.0 * np.pi * params.frequency * time)
-    offset = tool_position - start
-    across = offset - (offset @ direction) * direction
-    return ramp * magnitude * direction - params.lateral_stiffness * across - params.damping * tool_velocity
 
 
 def confidence_history(pairs: list[ContactPair], every: int) -> np.ndarray:
@@ -194,7 +167,7 @@ def probe_readings(spec: ObjectSpec, duration: float, seed: int, params: ProbePa
             if step % steps_per_control == 0:  # the joint state of this instant first, as the fake hardware does
                 stream.add_joint_state(time, names, q, steady_time=time, velocities=v)
                 tool_position, tool_velocity = setup.robot.tool_motion(q, v)
-                force = probing_force(params, start, direction, time, tool_position[:2], tool_velocity[:2])
+                force = probing_force(params.force, start, direction, time, tool_position[:2], tool_velocity[:2])
                 controller.set_planar_force(force, time)
                 apply_command(world, controller.compute(q, v, time))
             if step % steps_per_frame == 0 and step > 0:

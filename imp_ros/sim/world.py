@@ -39,6 +39,14 @@ class ObjectStates:
     contact_force: np.ndarray  # (k,) N, largest normal force since the previous read
 
 
+# The e-skin is a compliant layer over the arm: a robot–object contact is a spring of this stiffness
+# [N/m] (0.7 mm at the 7 N of a probe) with about critical damping [N·s/m] for the ~3 kg the tool's
+# motion carries, not PyBullet's rigid contact, which stops the arm within one 1 ms step: a touch
+# at 1 mm/s then read a 3 N spike (m Δv / Δt), whatever the planner did.
+SKIN_CONTACT_STIFFNESS = 1.0e4
+SKIN_CONTACT_DAMPING = 350.0
+
+
 class SimWorld:
     """One PyBullet world stepping at ``time_step`` [s]."""
 
@@ -66,7 +74,8 @@ class SimWorld:
             [client.getJointInfo(self.robot, j)[10] for j in self.joint_indices], dtype=float
         )
         for link in range(-1, client.getNumJoints(self.robot)):
-            client.changeDynamics(self.robot, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+            client.changeDynamics(self.robot, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                                  contactStiffness=SKIN_CONTACT_STIFFNESS, contactDamping=SKIN_CONTACT_DAMPING)
             client.setCollisionFilterGroupMask(self.robot, link, ARM_COLLISION_GROUP, -1)  # still collides with all
         self.reset_robot(np.asarray(initial_joint_positions, dtype=float))
         self.table = self._add_table(scenario)

@@ -1,16 +1,45 @@
-"""Energy fields of the reactive planner (section III-B) and their forces F = −∇U.
+"""Energy fields of the reactive planner (section III-B) and their forces F = −∇U, all in the table plane.
 
-    U_g*(x) = ½ k_g |x* − x|²      attraction to the planned state       (eq. 16)   k_g: attraction_gain [N/m]
-    U_f(x)  = ½ k_d (x* − x)·ẋ     viscosity of the free-motion domain    (eq. 17)   k_d: viscous_gain [N·s/m]
+    U_g*(x)  = ½ k_g |x* − x|²       attraction to the planned state               (eq. 16)  k_g: attraction_gain [N/m]
+    U_f(x)   = ½ k_d (x* − x)·ẋ      viscosity of the free-motion domain            (eq. 17)  k_d: viscous_gain [N·s/m]
+    U_o,v    viscous field of an unknown object, critical damping D_W*             (eqs. 21–25)
+    U_o,m    = θ·ψ                  operable object: its expected resistance          (eq. 18)
+    U_o,r    = ½ k_0 |o* − x|²       inoperable object, centred on the Hausdorff point o* (eqs. 26–27)
 
 The viscous field's force is the damping −k_d ẋ (the power it dissipates is k_d ẋ²). With both,
 a tool far from g* cruises at v = k_g r_p / k_d: k_g and k_d set cruising speed and stiffness.
-Later issues add the contact fields; each is one function here returning its force [N].
+
+Unknown objects (eqs. 21–25, our reading): along n, the unit vector from the tool to the object's
+centre, at a gap d between the tool's surface and the object's outline, the speed towards the
+object may be at most
+
+    v_lim(d) = min(v_cruise, √(v_safe² + 2 a max(0, d − d_creep)))
+
+(a constant deceleration ``approach_deceleration`` a, then a creep over the last ``creep_gap``
+d_creep, the outline's own uncertainty, at v_safe = 1 mm/s, the paper's V_safe at contact). The
+paper's D_W* is the damping that makes v_lim the terminal speed under the drive f = F·n of the
+other fields: D = f / v_lim ("critical": less lets the tool arrive faster, more stops it short).
+At 100 Hz a damping D held for a tick T is stable only while D T / m ≪ 2 (m the tool's apparent
+mass, ~3 kg), so D is capped at ``max_damping`` and, where the cap binds, the drive is cut to
+D_max v_lim instead: the same terminal speed, and at contact a force of D_max v_safe (0.25 N)
+rather than the drive's 8 N. Lateral motion (across n) is not slowed: passing an object is free.
+
+Inoperable objects (eqs. 26–27): the repulsion's centre o* is the Hausdorff point, the point of
+O_i ∩ ε farthest from B = {x, g}: on the object's side away from both the tool and the target,
+never on the line between them, so the field has no saddle there. Its force is a linear spring
+that pushes the tool away from o*, active within ``clearance`` of the outline (it keeps the tool
+off the object while g* leads it round): F = k_0 (clearance − gap) (x − o*) / |x − o*|. (The
+paper's U = ½ k_0 |o* − x|² has its minimum at o*; the repulsive reading is the one that keeps the
+robot away, as its text says.)
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from imp_ros.core.planning.belief import ObjectBelief, outline_gap
 
 
 def attractive_force(tool: np.ndarray, planned: np.ndarray, attraction_gain: float) -> np.ndarray:
@@ -26,3 +55,64 @@ def viscous_force(tool_velocity: np.ndarray, viscous_gain: float) -> np.ndarray:
 def cruise_speed(attraction_gain: float, viscous_gain: float, energy_radius: float) -> float:
     """Steady speed [m/s] far from the target, where |x* − x| = r_p: k_g r_p / k_d."""
     return attraction_gain * energy_radius / viscous_gain
+
+
+def approach_speed_limit(gap: float, cruise: float, safe_speed: float, deceleration: float, creep_gap: float) -> float:
+    """v_lim(d) [m/s] towards an unknown object at a gap d [m] (module docstring)."""
+    return min(cruise, math.sqrt(safe_speed**2 + 2.0 * deceleration * max(0.0, gap - creep_gap)))
+
+
+def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, direction: np.ndarray, speed_limit: float,
+                  viscous_gain: float, max_damping: float) -> np.ndarray:
+    """``force`` [N] (the drive of the other fields, before the free-space damping −k_d ẋ, which the
+    caller adds once) with an unknown object's viscous field along ``direction`` n (unit, tool →
+    object): the drive f = force·n, if > 0, cut to D_max v_lim, and the damping along n raised from
+    k_d to the critical D = max(k_d, f / v_lim) ≤ D_max (module docstring). Across n, unchanged."""
+    along = float(force @ direction)
+    if along <= 0.0:  # moving off it or past it: nothing to slow
+        return force
+    cut = min(along, max_damping * speed_limit)
+    damping = min(max(viscous_gain, cut / speed_limit), max_damping)
+    speed = float(tool_velocity @ direction)
+    return force - ((along - cut) + (damping - viscous_gain) * speed) * direction
+
+
+def hausdorff_point(belief: ObjectBelief, tool: np.ndarray, goal: np.ndarray, energy_radius: float,
+                    samples: int = 72) -> np.ndarray | None:
+    """o* [m] (eq. 27): of the object's outline points inside ε (the disc of radius r_p about the tool),
+    sampled every 360°/``samples``, the one farthest from the nearer of the tool and the goal; None
+    when none lies in ε."""
+    angles = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
+    outline = belief.centre + belief.radius * np.column_stack([np.cos(angles), np.sin(angles)])
+    inside = np.linalg.norm(outline - tool, axis=1) <= energy_radius
+    if not inside.any():
+        return None
+    points = outline[inside]
+    distance = np.minimum(np.linalg.norm(points - tool, axis=1), np.linalg.norm(points - goal, axis=1))
+    return points[int(np.argmax(distance))]
+
+
+def repulsive_force(tool: np.ndarray, centre: np.ndarray, gap: float, clearance: float, gain: float) -> np.ndarray:
+    """k_0 (clearance − gap) (x − o*)/|x − o*| [N] within ``clearance`` [m] of the outline, else 0
+    (``centre`` o* [m], ``gap`` the tool surface's distance to the outline [m])."""
+    offset = tool - centre
+    length = float(np.linalg.norm(offset))
+    if gap >= clearance or length < 1e-9:
+        return np.zeros(2)
+    return gain * (clearance - gap) * offset / length
+
+
+def pushing_force(belief: ObjectBelief, displacement: float, tool_velocity: np.ndarray, direction: np.ndarray,
+                  max_force: float) -> np.ndarray:
+    """The operable object's expected resistance along the push ``direction`` n (eq. 18, F = K̂ Δx + D̂ ẋ + Ĉ
+    with Δx [m] the push since contact and ẋ the tool's speed along n), as a feed-forward [N] along n,
+    between 0 and ``max_force`` [N]. Unknown terms count 0."""
+    speed = max(0.0, float(tool_velocity @ direction))
+    terms = (belief.stiffness * max(displacement, 0.0), belief.damping * speed, belief.constant_force)
+    expected = sum(t for t in terms if math.isfinite(t))
+    return min(max(expected, 0.0), max_force) * direction
+
+
+def gap_to(tool: np.ndarray, belief: ObjectBelief, tool_radius: float) -> float:
+    """Distance [m] between the tool's surface (a disc of ``tool_radius``) and the object's outline."""
+    return outline_gap(tool, belief) - tool_radius

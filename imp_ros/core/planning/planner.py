@@ -1,8 +1,24 @@
-"""The reactive planner (section III-C): one tick maps the measured tool state to F* or Δv.
+"""The reactive planner (section III-C): one tick maps the tool's state, the objects and the skin's
+contact to the motion intent, the planned state x* and F* or Δv.
 
-    x*  = g*                               planned state (free-space part: no contact fields yet)
-    F*  = −∇U = k_g (x* − x) − k_d ẋ        eq. 34, bounded by ``max_force``
-    Δv  = F* T / m_a                        eqs. 36–37 integrated over the tick T with the virtual mass m_a
+Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the object in contact):
+
+- perceive (s_a): the skin touches an object whose model is not confident yet (class 'unknown'):
+  probe it (``probing.probing_force``, x* = k*) until its class is known, or for at most
+  ``ProbingParams.max_time`` (then it is taken as inoperable: an object that cannot be understood
+  is not pushed), or until the contact has been lost for ``release_time``;
+- approach (s_p): otherwise. x* = g*, the target mapped into ε round the inoperable objects
+  (``local_target.free_local_target``, eqs. 29–30), and
+
+      F* = k_g (g* − x) − k_d ẋ                                  attraction, viscosity  (eqs. 16, 17, 34)
+           with each unknown object's viscous field along n_i     (``fields.limit_towards``, eqs. 21–25)
+           + the pushed operable object's expected resistance     (``fields.pushing_force``, eq. 18)
+           + each inoperable object's repulsion from its o*       (``fields.repulsive_force``, eqs. 26–27)
+
+  bounded by ``max_force``. A contact with something no object of the list explains is slowed like
+  an unknown object at zero gap: pressed with D_max v_safe, not the attraction's 8 N.
+
+    Δv  = F* T / m_a                                              eqs. 36–37 over the tick T, virtual mass m_a
 
 The targets of the scenario are visited in order: a target counts as reached when the tool enters
 its target domain (distance ≤ tolerance); then the next one becomes active. After the last one the
@@ -12,19 +28,26 @@ planner keeps attracting the tool to it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from imp_ros.core.control.limits import clamp_norm
-from imp_ros.core.planning.fields import attractive_force, viscous_force
-from imp_ros.core.world import in_target_domain, local_target
+from imp_ros.core.planning.belief import Contact, ObjectBelief
+from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, gap_to,
+                                          hausdorff_point, limit_towards, pushing_force, repulsive_force,
+                                          viscous_force)
+from imp_ros.core.planning.local_target import Obstacle, free_local_target
+from imp_ros.core.planning.probing import ProbingParams, probing_force
+from imp_ros.core.world import in_target_domain
+
+APPROACH, PERCEIVE = "approach", "perceive"
 
 
 @dataclass(frozen=True)
 class PlannerParams:
     """energy_radius r_p [m]; attraction_gain k_g [N/m]; viscous_gain k_d [N·s/m]; max_force [N];
-    virtual_mass m_a [kg] for Δv; period T [s]."""
+    virtual_mass m_a [kg] for Δv; period T [s]; the contact fields' settings (SI units)."""
 
     energy_radius: float = 0.08
     attraction_gain: float = 100.0
@@ -32,17 +55,35 @@ class PlannerParams:
     max_force: float = 30.0
     virtual_mass: float = 4.0
     period: float = 0.01
+    tool_radius: float = 0.02  # m, the probe's
+    safe_speed: float = 0.001  # m/s, V_safe at contact with an unknown object
+    approach_deceleration: float = 0.05  # m/s², a of v_lim
+    creep_gap: float = 0.003  # m, the last stretch at V_safe: the outline's uncertainty
+    max_damping: float = 250.0  # N·s/m, D_max (stability at 100 Hz)
+    clearance: float = 0.01  # m, kept between the tool and an inoperable object
+    repulsion_gain: float = 300.0  # N/m, k_0
+    push_force: float = 15.0  # N, most feed-forward for pushing an operable object
+    contact_force: float = 0.2  # N, least skin force that is a contact
+    release_time: float = 0.5  # s, a probe ends when the contact has been lost this long
+    probing: ProbingParams = field(default_factory=ProbingParams)
 
 
 @dataclass(frozen=True)
 class PlannerOutput:
-    """One tick's result, all in the world plane: force [N], delta_v [m/s], planned/local target [m]."""
+    """One tick's result, all in the world plane: force [N], delta_v [m/s], planned state x* and g* [m],
+    the intent and the object it concerns."""
 
     force: np.ndarray
     delta_v: np.ndarray
     planned_position: np.ndarray
     active_target: int
     reached_times: tuple[float, ...]
+    local_target: np.ndarray | None = None
+    intent: str = APPROACH
+    object_id: int = -1  # the object in contact (−1: none)
+    object_class: str = ""  # its label ('' : none)
+    confidence: float = math.nan
+    contact_force: float = 0.0  # N
 
     @property
     def done(self) -> bool:
@@ -50,8 +91,27 @@ class PlannerOutput:
         return self.active_target >= len(self.reached_times)
 
 
+@dataclass
+class _Probe:
+    """A probe under way: the object, when and where it began, the push direction."""
+
+    object_id: int
+    start_time: float
+    start: np.ndarray
+    direction: np.ndarray
+    last_contact: float
+
+
+@dataclass
+class _Push:
+    """A contact with an operable object: where it began (for Δx)."""
+
+    object_id: int
+    start: np.ndarray
+
+
 class ReactivePlanner:
-    """Holds the target sequence and its progress; ``tick`` is otherwise a pure function of the state."""
+    """Holds the target sequence, the probe under way and the objects it gave up on; ``tick`` plans."""
 
     def __init__(self, params: PlannerParams, targets: np.ndarray, tolerance: float) -> None:
         targets = np.asarray(targets, dtype=float).reshape(-1, 2)
@@ -62,6 +122,10 @@ class ReactivePlanner:
         self.tolerance = tolerance
         self.active_target = 0
         self.reached_times = [math.nan] * len(targets)
+        self.not_understood: set[int] = set()  # probed for max_time without a class: treated as inoperable
+        self._probe: _Probe | None = None
+        self._push: _Push | None = None
+        self._previous_target: np.ndarray | None = None
 
     def _advance(self, tool: np.ndarray, time: float) -> None:
         while self.active_target < len(self.targets) and in_target_domain(
@@ -70,13 +134,28 @@ class ReactivePlanner:
             self.reached_times[self.active_target] = time
             self.active_target += 1
 
-    def tick(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float) -> PlannerOutput:
-        """Plan from the tool position [m] and velocity [m/s] in the plane at ``time`` [s]."""
+    def tick(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float,
+             objects: list[ObjectBelief] = (), contact: Contact | None = None) -> PlannerOutput:
+        """Plan from the tool position [m] and velocity [m/s] in the plane at ``time`` [s], the objects
+        known now and the skin's contact (None: none)."""
         self._advance(tool, time)
         p = self.params
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
-        planned = local_target(tool, goal, p.energy_radius)
-        force = attractive_force(tool, planned, p.attraction_gain) + viscous_force(tool_velocity, p.viscous_gain)
+        contact = contact if contact is not None and contact.force >= p.contact_force else None
+        by_id = {o.id: o for o in objects}
+        touched = by_id.get(contact.object_id) if contact is not None else None
+        probe = self._update_probe(tool, time, contact, touched, by_id)
+        obstacles = [Obstacle(o.centre, o.radius + p.tool_radius + p.clearance) for o in objects
+                     if self._inoperable(o) and gap_to(tool, o, p.tool_radius) < p.energy_radius]
+        local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target)
+        self._previous_target = local
+        if probe is not None:
+            force = probing_force(p.probing, probe.start, probe.direction, time - probe.start_time, tool, tool_velocity)
+            planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
+            intent = PERCEIVE
+        else:
+            force = self._approach_force(tool, tool_velocity, goal, local, objects, contact, touched)
+            planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         return PlannerOutput(
             force=force,
@@ -84,4 +163,64 @@ class ReactivePlanner:
             planned_position=planned,
             active_target=self.active_target,
             reached_times=tuple(self.reached_times),
+            local_target=local,
+            intent=intent,
+            object_id=-1 if contact is None else contact.object_id,
+            object_class="" if touched is None else touched.label,
+            confidence=math.nan if touched is None else touched.confidence,
+            contact_force=0.0 if contact is None else contact.force,
         )
+
+    def _inoperable(self, belief: ObjectBelief) -> bool:
+        return belief.inoperable or belief.id in self.not_understood
+
+    def _update_probe(self, tool: np.ndarray, time: float, contact: Contact | None, touched: ObjectBelief | None,
+                      by_id: dict[int, ObjectBelief]) -> _Probe | None:
+        """The probe under way after this tick's contact (started, continued or ended), or None."""
+        probe, p = self._probe, self.params
+        if probe is not None:
+            belief = by_id.get(probe.object_id)
+            if contact is not None and contact.object_id == probe.object_id:
+                probe.last_contact = time
+            if belief is not None and not belief.unknown:
+                probe = None  # understood
+            elif time - probe.start_time > p.probing.max_time:
+                self.not_understood.add(probe.object_id)
+                probe = None
+            elif time - probe.last_contact > p.release_time:
+                probe = None  # lost: the approach brings the tool back to it
+        if probe is None and touched is not None and touched.unknown and touched.id not in self.not_understood:
+            offset = touched.centre - tool
+            probe = _Probe(touched.id, time, tool.copy(), offset / max(float(np.linalg.norm(offset)), 1e-9), time)
+        self._probe = probe
+        return probe
+
+    def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, goal: np.ndarray, local: np.ndarray,
+                        objects: list[ObjectBelief], contact: Contact | None, touched: ObjectBelief | None) -> np.ndarray:
+        """F* of the intent s_p (module docstring)."""
+        p = self.params
+        cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
+        drive = attractive_force(tool, local, p.attraction_gain)
+        for belief in sorted(objects, key=lambda o: gap_to(tool, o, p.tool_radius)):
+            gap = gap_to(tool, belief, p.tool_radius)
+            if gap >= p.energy_radius:
+                continue
+            if belief.unknown and not self._inoperable(belief):
+                offset = belief.centre - tool
+                direction = offset / max(float(np.linalg.norm(offset)), 1e-9)
+                limit = approach_speed_limit(gap, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap)
+                drive = limit_towards(drive, tool_velocity, direction, limit, p.viscous_gain, p.max_damping)
+            elif self._inoperable(belief):
+                centre = hausdorff_point(belief, tool, goal, p.energy_radius)
+                if centre is not None:
+                    drive = drive + repulsive_force(tool, centre, gap, p.clearance, p.repulsion_gain)
+        if contact is not None and touched is None:  # something the object list does not explain
+            drive = limit_towards(drive, tool_velocity, contact.direction, p.safe_speed, p.viscous_gain, p.max_damping)
+        if touched is not None and touched.operable:
+            if self._push is None or self._push.object_id != touched.id:
+                self._push = _Push(touched.id, contact.point.copy())
+            displacement = float((contact.point - self._push.start) @ contact.direction)
+            drive = drive + pushing_force(touched, displacement, tool_velocity, contact.direction, p.push_force)
+        elif contact is None:
+            self._push = None
+        return drive + viscous_force(tool_velocity, p.viscous_gain)

@@ -22,7 +22,9 @@ elastic object (back at rest when released) and a movable one (K ≈ 0) both all
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Protocol, TypeVar
 
 import numpy as np
 
@@ -35,6 +37,12 @@ from imp_ros.core.understanding.estimation import ConfidenceParams, ContactModel
 from imp_ros.core.understanding.object_tracker import ObjectTracker, Track, TrackerParams
 from imp_ros.core.understanding.proximity_points import surface_points
 
+class _HasDisc(Protocol):
+    centre: np.ndarray  # (2,) m
+    radius: float  # m
+
+
+Disc = TypeVar("Disc", bound=_HasDisc)
 TRACK_STATUS = {"unknown": "unknown", "fixed": "inoperable", "movable": "operable", "elastic": "operable"}
 
 
@@ -104,8 +112,9 @@ class EnvironmentUpdate:
     changed: ObjectContactModel | None = None
 
 
-def nearest_object(tracks: list[Track], point: np.ndarray, within: float) -> Track | None:
-    """The track whose outline is nearest to ``point`` (2,) [m], if within ``within`` [m] of it."""
+def nearest_object(tracks: Sequence[Disc], point: np.ndarray, within: float) -> Disc | None:
+    """The track (or any disc with ``centre`` and ``radius``) whose outline is nearest to ``point`` (2,) [m],
+    if within ``within`` [m] of it."""
     best, best_gap = None, within
     for track in tracks:
         gap = abs(float(np.linalg.norm(point - track.centre)) - track.radius)

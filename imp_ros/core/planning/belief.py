@@ -1,0 +1,83 @@
+"""What the planner knows of the environment at a tick: the objects of 𝒪(t) with their contact models,
+and the skin's contact now (paper III-A, III-B as the reactive planner consumes them).
+
+Paper → code: O_i with status O_k (unknown), O_m (operable), O_f (inoperable) is an ``ObjectBelief``
+(``label``: 'unknown' | 'fixed' | 'movable' | 'elastic'; fixed is inoperable, movable and elastic
+operable), θ̂ = [K, D, C] its ``stiffness`` [N/m], ``damping`` [N·s/m], ``constant_force`` [N], σ its
+``confidence``. The contact ``Contact``: the point where the skin is pressed [m], the push direction
+n (unit, from the tool into the object: the pressed taxels' outward normal, force-weighted), the
+skin's total contact force [N] and the object it belongs to (the nearest outline within
+``assign_distance``; −1 when none is known there).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from imp_ros.core.understanding.environment import nearest_object
+
+LABELS = ("unknown", "fixed", "movable", "elastic")
+
+
+@dataclass(frozen=True)
+class ObjectBelief:
+    """One object as the planner sees it: disc [m] and contact model."""
+
+    id: int
+    centre: np.ndarray  # (2,) m
+    radius: float  # m
+    label: str = "unknown"  # one of LABELS
+    confidence: float = 0.0  # σ ∈ [0, 1]
+    stiffness: float = math.nan  # K̂ N/m
+    damping: float = math.nan  # D̂ N·s/m
+    constant_force: float = math.nan  # Ĉ N
+
+    @property
+    def unknown(self) -> bool:
+        return self.label == "unknown"
+
+    @property
+    def inoperable(self) -> bool:
+        return self.label == "fixed"
+
+    @property
+    def operable(self) -> bool:
+        return self.label in ("movable", "elastic")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The skin's contact at a tick: point [m] (2,), push direction (2,) unit, force [N], object id (−1: none)."""
+
+    point: np.ndarray
+    direction: np.ndarray
+    force: float
+    object_id: int = -1
+
+
+def outline_gap(point: np.ndarray, belief: ObjectBelief) -> float:
+    """Distance [m] from ``point`` (2,) to the object's outline (negative inside its disc)."""
+    return float(np.linalg.norm(point - belief.centre)) - belief.radius
+
+
+def skin_contact(positions: np.ndarray, normals: np.ndarray, forces: np.ndarray, objects: list[ObjectBelief],
+                 assign_distance: float, min_force: float) -> Contact | None:
+    """The contact of a reading's pressed taxels (positions (k, 3) [m], outward normals (k, 3), forces
+    (k,) [N]; NaN or ≤ 0 ignored): force-weighted point and horizontal direction, total force; None
+    when the total is below ``min_force`` [N] or the taxels point straight up or down."""
+    forces = np.asarray(forces, dtype=float)
+    pressed = np.isfinite(forces) & (forces > 0.0) & np.isfinite(positions).all(axis=1) & np.isfinite(normals).all(axis=1)
+    total = float(forces[pressed].sum())
+    if total < min_force:
+        return None
+    weights = forces[pressed] / total
+    point = weights @ positions[pressed, :2]
+    direction = weights @ normals[pressed, :2]
+    length = float(np.linalg.norm(direction))
+    if length < 1e-6:
+        return None
+    belief = nearest_object(objects, point, assign_distance)
+    return Contact(point, direction / length, total, -1 if belief is None else belief.id)

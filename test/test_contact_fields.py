@@ -1,0 +1,143 @@
+"""The planner's contact fields and intents (imp_ros/core/planning): unknown objects slowed to V_safe,
+probing, pushing operable objects, going round inoperable ones, the Hausdorff point."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from imp_ros.core.planning.belief import Contact, ObjectBelief, skin_contact
+from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, limit_towards, pushing_force,
+                                          repulsive_force)
+from imp_ros.core.planning.local_target import Obstacle, free, free_local_target
+from imp_ros.core.planning.planner import APPROACH, PERCEIVE, PlannerParams, ReactivePlanner
+
+P = PlannerParams()
+CRUISE = P.attraction_gain * P.energy_radius / P.viscous_gain
+X = np.array([1.0, 0.0])
+
+
+def post(label: str = "unknown", x: float = 0.56, **model) -> ObjectBelief:
+    return ObjectBelief(1, np.array([x, 0.0]), 0.04, label, **model)
+
+
+def test_the_speed_limit_falls_from_cruise_to_v_safe_at_contact():
+    limits = [approach_speed_limit(d, CRUISE, P.safe_speed, P.approach_deceleration, P.creep_gap)
+              for d in (0.08, 0.02, 0.01, 0.005, P.creep_gap, 0.0)]
+    assert limits[0] == CRUISE and limits[-1] == limits[-2] == P.safe_speed
+    assert np.all(np.diff(limits) <= 0.0)
+
+
+def test_the_critical_damping_makes_the_limit_the_terminal_speed_and_cuts_the_drive_where_it_is_capped():
+    drive = np.array([8.0, 1.0])
+    for limit in (0.02, P.safe_speed):
+        force = limit_towards(drive, limit * X, X, limit, P.viscous_gain, P.max_damping)
+        total = force - P.viscous_gain * limit * X  # the caller's −k_d ẋ
+        if 8.0 / limit <= P.max_damping:
+            assert total[0] == pytest.approx(0.0, abs=1e-9), "at v_lim the force along n balances"
+        else:
+            assert force[0] == pytest.approx(P.max_damping * limit - (P.max_damping - P.viscous_gain) * limit)
+        assert force[1] == pytest.approx(1.0), "across n the drive is untouched"
+    assert np.array_equal(limit_towards(-drive, X, X, 0.001, 200.0, 250.0), -drive), "moving off: nothing slowed"
+
+
+def test_a_tool_driven_at_an_unknown_object_arrives_at_v_safe_with_a_fraction_of_a_newton():
+    """The planner's force on a point mass of 3 kg at 100 Hz (the tool's apparent mass): it slows from
+    cruise to V_safe before the outline and presses it with about D_max V_safe."""
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    tool, velocity, mass = np.array([0.40, 0.0]), np.zeros(2), 3.0
+    belief = post()
+    contact_at = belief.centre[0] - belief.radius - P.tool_radius
+    speeds = []
+    for k in range(3000):
+        force = planner.tick(tool, velocity, k * P.period, [belief]).force
+        for _ in range(10):  # the force held for the tick, 1 ms steps
+            velocity = velocity + force / mass * 0.001
+            tool = tool + velocity * 0.001
+        speeds.append(velocity[0])
+        if tool[0] >= contact_at:
+            break
+    assert tool[0] >= contact_at, "it gets there"
+    assert max(speeds) > 0.8 * CRUISE and speeds[-1] < 2.0 * P.safe_speed
+    assert planner.tick(tool, velocity, 99.0, [belief]).force[0] < 0.5
+
+
+def test_touching_an_unknown_object_starts_a_probe_that_ends_when_it_is_classified():
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    tool = np.array([0.50, 0.0])
+    touch = Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1)
+    out = planner.tick(tool, np.zeros(2), 1.0, [post()], touch)
+    assert out.intent == PERCEIVE and out.object_id == 1 and out.object_class == "unknown"
+    out = planner.tick(tool, np.zeros(2), 2.0, [post()], touch)  # 1 s in: F₀ + F₁ sin(π) along n
+    assert out.force[0] == pytest.approx(P.probing.mean_force, rel=1e-6)
+    assert planner.tick(tool, np.zeros(2), 2.5, [post("fixed")], touch).intent == APPROACH
+
+
+def test_an_object_not_understood_within_the_time_limit_is_taken_as_inoperable():
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    touch = Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1)
+    for t in np.arange(0.0, P.probing.max_time + 0.5, 0.1):
+        out = planner.tick(np.array([0.50, 0.0]), np.zeros(2), float(t), [post()], touch)
+    assert out.intent == APPROACH and planner.not_understood == {1}
+    assert abs(out.local_target[1]) > 0.02, "g* now leads round it"
+
+
+def test_a_lost_contact_ends_the_probe():
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    touch = Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1)
+    planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.0, [post()], touch)
+    assert planner.tick(np.array([0.49, 0.0]), np.zeros(2), 0.3, [post()]).intent == PERCEIVE
+    assert planner.tick(np.array([0.49, 0.0]), np.zeros(2), 0.6, [post()]).intent == APPROACH
+
+
+def test_g_star_goes_round_an_inoperable_object_and_keeps_its_side():
+    goal = np.array([0.8, 0.0])
+    obstacle = Obstacle(np.array([0.56, 0.0]), 0.04 + 0.02 + 0.01)
+    tool = np.array([0.48, 0.001])
+    first = free_local_target(tool, goal, 0.08, [obstacle])
+    assert free(tool, first, [obstacle]) and abs(first[1]) > 0.03
+    mirrored = np.array([0.48, -0.001])
+    kept = free_local_target(mirrored, goal, 0.08, [obstacle], previous=first)
+    assert np.sign(kept[1]) == np.sign(first[1]), "no flip to the other side for a millimetre"
+    assert np.allclose(free_local_target(tool, np.array([0.48, 0.3]), 0.08, [obstacle]), [0.48, 0.081])
+
+
+def test_the_hausdorff_point_is_off_the_line_between_tool_and_target():
+    tool, goal = np.array([0.48, 0.0]), np.array([0.8, 0.0])
+    centre = hausdorff_point(post(), tool, goal, 0.08)
+    assert centre is not None and abs(centre[1]) > 0.03, "not on the tool–target line: no saddle there"
+    assert hausdorff_point(post(x=0.9), tool, goal, 0.08) is None, "nothing in ε"
+    push = repulsive_force(np.array([0.50, 0.005]), centre, 0.002, 0.01, 300.0)
+    assert push @ (np.array([0.50, 0.005]) - centre) > 0.0
+    assert np.array_equal(repulsive_force(tool, centre, 0.02, 0.01, 300.0), np.zeros(2))
+
+
+def test_pushing_an_operable_object_adds_its_expected_resistance_up_to_the_limit():
+    movable = post("movable", stiffness=0.0, damping=5.0, constant_force=2.5)
+    assert pushing_force(movable, 0.01, 0.02 * X, X, 15.0) == pytest.approx(2.6 * X)
+    spring = post("elastic", stiffness=400.0, damping=10.0, constant_force=math.nan)
+    assert pushing_force(spring, 0.1, np.zeros(2), X, 15.0) == pytest.approx(15.0 * X)
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    free_force = planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.0).force
+    pushing = planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.01, [movable],
+                           Contact(np.array([0.52, 0.0]), X, 2.0, object_id=1))
+    assert pushing.intent == APPROACH and pushing.force[0] == pytest.approx(free_force[0] + 2.5)
+
+
+def test_a_contact_nothing_explains_is_pressed_gently():
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    out = planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.0, [], Contact(np.array([0.52, 0.0]), X, 1.0))
+    assert out.intent == APPROACH and out.force[0] == pytest.approx(P.max_damping * P.safe_speed)
+
+
+def test_the_skin_contact_is_force_weighted_and_assigned_to_the_nearest_outline():
+    positions = np.array([[0.52, 0.01, 0.05], [0.52, -0.01, 0.05], [0.5, 0.0, 0.05]])
+    normals = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    contact = skin_contact(positions, normals, np.array([1.0, 3.0, np.nan]), [post()], 0.02, 0.2)
+    assert contact.force == 4.0 and contact.object_id == 1
+    np.testing.assert_allclose(contact.point, [0.52, -0.005])
+    np.testing.assert_allclose(contact.direction, [1.0, 0.0])
+    assert skin_contact(positions, normals, np.array([0.05, 0.05, 0.0]), [post()], 0.02, 0.2) is None
+    assert skin_contact(positions, normals, np.ones(3), [post(x=0.9)], 0.02, 0.2).object_id == -1
