@@ -10,7 +10,7 @@ driver_bridge:
     layout: ""                  # skin layout file, "" = config/skin/layout.yaml
     calibration: ""             # calibration file, "" = config/skin/calibration.yaml (must match the layout)
     stale_timeout: 0.1          # s of steady time without a reading: taxels published stale
-    contact_force_threshold: 0.2  # N, CONTACT bit above it
+    contact_force_threshold: 0.1  # N, CONTACT bit above it (10 σ of the simulated force noise)
     transport_latency: 0.0002   # s, least sensing-to-arrival delay; serial: add the wire time,
                                 # 10 bits/byte x (22 + 5 N) bytes / baud (11.9 ms for 215 taxels at 921600)
     max_extrapolation: 0.005    # s, longest hold of the newest joint state past its stamp

@@ -33,19 +33,20 @@ def test_the_speed_limit_falls_from_cruise_to_v_safe_at_contact():
 def test_the_critical_damping_makes_the_limit_the_terminal_speed_and_cuts_the_drive_where_it_is_capped():
     drive = np.array([8.0, 1.0])
     for limit in (0.02, P.safe_speed):
-        force = limit_towards(drive, limit * X, X, limit, P.viscous_gain, P.max_damping)
+        force = limit_towards(drive, limit * X, X, limit, P.viscous_gain, P.max_damping, P.touch_force)
         total = force - P.viscous_gain * limit * X  # the caller's −k_d ẋ
         if 8.0 / limit <= P.max_damping:
             assert total[0] == pytest.approx(0.0, abs=1e-9), "at v_lim the force along n balances"
-        else:
-            assert force[0] == pytest.approx(P.max_damping * limit - (P.max_damping - P.viscous_gain) * limit)
+        else:  # capped: the drive cut to the touch force, the damping at D_max
+            cut = max(P.max_damping * limit, P.touch_force)
+            assert force[0] == pytest.approx(cut - (P.max_damping - P.viscous_gain) * limit)
         assert force[1] == pytest.approx(1.0), "across n the drive is untouched"
-    assert np.array_equal(limit_towards(-drive, X, X, 0.001, 200.0, 250.0), -drive), "moving off: nothing slowed"
+    assert np.array_equal(limit_towards(-drive, X, X, 0.001, 200.0, 250.0, 0.6), -drive), "moving off: nothing slowed"
 
 
-def test_a_tool_driven_at_an_unknown_object_arrives_at_v_safe_with_a_fraction_of_a_newton():
+def test_a_tool_driven_at_an_unknown_object_arrives_at_a_few_mm_per_s_with_a_fraction_of_a_newton():
     """The planner's force on a point mass of 3 kg at 100 Hz (the tool's apparent mass): it slows from
-    cruise to V_safe before the outline and presses it with about D_max V_safe."""
+    cruise to the creep before the outline (touch_force / D_max) and, stopped, presses it with the touch force."""
     planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
     tool, velocity, mass = np.array([0.40, 0.0]), np.zeros(2), 3.0
     belief = post()
@@ -60,8 +61,8 @@ def test_a_tool_driven_at_an_unknown_object_arrives_at_v_safe_with_a_fraction_of
         if tool[0] >= contact_at:
             break
     assert tool[0] >= contact_at, "it gets there"
-    assert max(speeds) > 0.8 * CRUISE and speeds[-1] < 2.0 * P.safe_speed
-    assert planner.tick(tool, velocity, 99.0, [belief]).force[0] < 0.5
+    assert max(speeds) > 0.8 * CRUISE and speeds[-1] < 1.2 * P.touch_force / P.max_damping
+    assert planner.tick(tool, np.zeros(2), 99.0, [belief]).force[0] == pytest.approx(P.touch_force)
 
 
 def test_touching_an_unknown_object_starts_a_probe_that_ends_when_it_is_classified():
@@ -129,7 +130,7 @@ def test_pushing_an_operable_object_adds_its_expected_resistance_up_to_the_limit
 def test_a_contact_nothing_explains_is_pressed_gently():
     planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
     out = planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.0, [], Contact(np.array([0.52, 0.0]), X, 1.0))
-    assert out.intent == APPROACH and out.force[0] == pytest.approx(P.max_damping * P.safe_speed)
+    assert out.intent == APPROACH and out.force[0] == pytest.approx(P.touch_force)
 
 
 def test_the_skin_contact_is_force_weighted_and_assigned_to_the_nearest_outline():

@@ -210,3 +210,14 @@ def test_no_object_is_found_where_the_probe_is():
 def test_keep_out_discs_of_the_wrong_shape_or_not_finite_are_refused(keep_out):
     with pytest.raises(TrackerError, match="keep_out"):
         ObjectTracker().update(0.0, np.zeros((0, 2)), keep_out=keep_out)
+
+
+def test_a_track_the_probe_stands_in_is_dropped():
+    """An object cannot be where the probe is: its track is a ghost (of an object pushed away)."""
+    rng = np.random.default_rng(12)
+    tracker = ObjectTracker()
+    (track,) = run(tracker, [sighting(rng, np.array([0.5, 0.0]), 0.04, np.pi) for _ in range(60)])
+    tracker.update(1.0, np.zeros((0, 2)), keep_out=np.array([[0.45, 0.0, 0.02]]))  # touching it: stays
+    assert [t.id for t in tracker.tracks()] == [track.id]
+    tracker.update(1.01, np.zeros((0, 2)), keep_out=np.array([[0.47, 0.0, 0.02]]))  # inside it
+    assert tracker.tracks() == [] and tracker.counters.evicted == 1

@@ -60,7 +60,7 @@ PARAMS = [
     Param("layout", "", "skin layout file ('' = config/skin/layout.yaml)"),
     Param("calibration", "", "calibration file ('' = config/skin/calibration.yaml)"),
     Param("stale_timeout", 0.1, "stale after this long without a reading [s, steady time]", 0.005, 10.0),
-    Param("contact_force_threshold", 0.2, "CONTACT when a taxel's force exceeds it [N]", 0.0, 100.0),
+    Param("contact_force_threshold", 0.1, "CONTACT when a taxel's force exceeds it [N]", 0.0, 100.0),
     Param("transport_latency", 0.0002, "least sensing-to-arrival delay L_0 of the clock alignment [s]", 0.0, 1.0),
     Param("max_extrapolation", 0.005, "longest hold of the newest joint state past its stamp [s]", 0.0, 0.1),
     Param("max_clock_age", 0.004, "sim time only: a frame is not used for the clock alignment when the newest "

@@ -16,7 +16,7 @@ its 2 mm fixed-object displacement; the softest (50 N/m) by 14 cm. Friction with
 way), not into K. A movable object slides at about (F − μ m g)/b the whole time; a fixed one is
 pressed between 1 and 7 N. The force ramps up over ``ramp`` from a tool ``gap`` short of the
 object: hitting it at speed made light objects bounce off and the contact flicker. A movable
-object's sliding force μ m g must be well above the skin's contact threshold (0.2 N), or the
+object's sliding force μ m g must be well above the skin's contact threshold (0.1 N), or the
 contact flickers as well.
 
 The builder gets the joint state (q, q̇) measured at the sensing instant (in the graph: the joint

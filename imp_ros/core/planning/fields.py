@@ -22,7 +22,10 @@ other fields: D = f / v_lim ("critical": less lets the tool arrive faster, more 
 At 100 Hz a damping D held for a tick T is stable only while D T / m ≪ 2 (m the tool's apparent
 mass, ~3 kg), so D is capped at ``max_damping`` and, where the cap binds, the drive is cut to
 D_max v_lim instead: the same terminal speed, and at contact a force of D_max v_safe (0.25 N)
-rather than the drive's 8 N. Lateral motion (across n) is not slowed: passing an object is free.
+rather than the drive's 8 N. The cut stops at ``touch_force`` (0.35 N): the skin flags a taxel as
+touched above 0.1 N and a touch spreads over two or three, so a softer push would rest on the
+object unseen (0.25 N did, for 3.6 s); the tool then arrives at touch_force / D_max (1.4 mm/s).
+Lateral motion (across n) is not slowed: passing an object is free.
 
 Inoperable objects (eqs. 26–27): the repulsion's centre o* is the Hausdorff point, the point of
 O_i ∩ ε farthest from B = {x, g}: on the object's side away from both the tool and the target,
@@ -63,15 +66,15 @@ def approach_speed_limit(gap: float, cruise: float, safe_speed: float, decelerat
 
 
 def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, direction: np.ndarray, speed_limit: float,
-                  viscous_gain: float, max_damping: float) -> np.ndarray:
+                  viscous_gain: float, max_damping: float, touch_force: float) -> np.ndarray:
     """``force`` [N] (the drive of the other fields, before the free-space damping −k_d ẋ, which the
     caller adds once) with an unknown object's viscous field along ``direction`` n (unit, tool →
-    object): the drive f = force·n, if > 0, cut to D_max v_lim, and the damping along n raised from
+    object): the drive f = force·n, if > 0, cut to max(D_max v_lim, touch_force), and the damping along n raised from
     k_d to the critical D = max(k_d, f / v_lim) ≤ D_max (module docstring). Across n, unchanged."""
     along = float(force @ direction)
     if along <= 0.0:  # moving off it or past it: nothing to slow
         return force
-    cut = min(along, max_damping * speed_limit)
+    cut = min(along, max(max_damping * speed_limit, touch_force))
     damping = min(max(viscous_gain, cut / speed_limit), max_damping)
     speed = float(tool_velocity @ direction)
     return force - ((along - cut) + (damping - viscous_gain) * speed) * direction

@@ -60,6 +60,7 @@ class PlannerParams:
     approach_deceleration: float = 0.05  # m/s², a of v_lim
     creep_gap: float = 0.003  # m, the last stretch at V_safe: the outline's uncertainty
     max_damping: float = 250.0  # N·s/m, D_max (stability at 100 Hz)
+    touch_force: float = 0.35  # N, the least push at the creep, so that the skin sees the touch
     clearance: float = 0.01  # m, kept between the tool and an inoperable object
     repulsion_gain: float = 300.0  # N/m, k_0
     push_force: float = 15.0  # N, most feed-forward for pushing an operable object
@@ -180,7 +181,7 @@ class ReactivePlanner:
         probe, p = self._probe, self.params
         if probe is not None:
             belief = by_id.get(probe.object_id)
-            if contact is not None and contact.object_id == probe.object_id:
+            if contact is not None:  # pressed: a probed object moves, and its outline in the list lags
                 probe.last_contact = time
             if belief is not None and not belief.unknown:
                 probe = None  # understood
@@ -209,13 +210,15 @@ class ReactivePlanner:
                 offset = belief.centre - tool
                 direction = offset / max(float(np.linalg.norm(offset)), 1e-9)
                 limit = approach_speed_limit(gap, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap)
-                drive = limit_towards(drive, tool_velocity, direction, limit, p.viscous_gain, p.max_damping)
+                drive = limit_towards(drive, tool_velocity, direction, limit, p.viscous_gain, p.max_damping,
+                                      p.touch_force)
             elif self._inoperable(belief):
                 centre = hausdorff_point(belief, tool, goal, p.energy_radius)
                 if centre is not None:
                     drive = drive + repulsive_force(tool, centre, gap, p.clearance, p.repulsion_gain)
         if contact is not None and touched is None:  # something the object list does not explain
-            drive = limit_towards(drive, tool_velocity, contact.direction, p.safe_speed, p.viscous_gain, p.max_damping)
+            drive = limit_towards(drive, tool_velocity, contact.direction, p.safe_speed, p.viscous_gain, p.max_damping,
+                                  p.touch_force)
         if touched is not None and touched.operable:
             if self._push is None or self._push.object_id != touched.id:
                 self._push = _Push(touched.id, contact.point.copy())

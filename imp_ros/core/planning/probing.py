@@ -33,7 +33,7 @@ class ProbingParams:
     frequency: float = 0.5  # f
     damping: float = 60.0  # b
     lateral_stiffness: float = 300.0  # k_l, holds the tool on the line to the object's centre
-    ramp: float = 0.5  # s
+    ramp: float = 1.0  # s
     max_time: float = 8.0  # s: an object still unknown after this long is taken as inoperable
 
     @property

@@ -75,7 +75,7 @@ class StreamParams:
     """Settings of a TaxelStream (SI units)."""
 
     stale_timeout: float = 0.1  # s of steady time without a reading before the stream is stale
-    contact_force_threshold: float = 0.2  # N, CONTACT when f_i exceeds it
+    contact_force_threshold: float = 0.1  # N, CONTACT when f_i exceeds it (10 σ of the force noise)
     transport_latency: float = 0.0002  # s, L_0 of ClockAlignment: the least sensing-to-arrival delay
     max_extrapolation: float = 0.005  # s, longest hold of the newest joint state past its stamp
     tare_window: float = 0.5  # s of steady time of raw frames the tare averages

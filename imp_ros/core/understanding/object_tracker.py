@@ -40,6 +40,9 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
    out one after the other, as two circles.
 4. merge: two tracks one of whose circles contains the other's centre are one object seen twice
    (objects do not overlap); the older id stays.
+5. evict: a track whose disc contains the centre of one of the robot's discs (``keep_out``) is no
+   object: the probe stands where it was (a ghost of an object pushed away, a face fitted with a
+   wrong circle). It is dropped, counted in ``evicted``.
 
 Objects do not vanish: a track stays, with its ``last_seen`` [s], until ``forget`` is asked.
 Bad input: points not of shape (k, 2) raise TrackerError; non-finite points are counted in
@@ -129,6 +132,7 @@ class TrackerCounters:
     inside: int = 0
     created: int = 0
     merged: int = 0
+    evicted: int = 0
     moves: int = 0  # refits that found the object moved
 
 
@@ -240,6 +244,7 @@ class ObjectTracker:
         self.counters.inside += int(inside.sum())
         self._discover(unexplained[~inside], stamp, keep_out)
         self._merge()
+        self._evict(keep_out)
         return self.tracks()
 
     def _discs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -368,6 +373,14 @@ class ObjectTracker:
         ≥ ``min_readings`` readings that gave two or more (a lone point per reading is a flicker)."""
         _, counts = np.unique(readings, return_counts=True)
         return len(readings) >= self.params.min_points and int((counts >= 2).sum()) >= self.params.min_readings
+
+    def _evict(self, keep_out: np.ndarray) -> None:
+        """Drop the tracks whose disc contains the centre of a robot disc (x, y, r) (m, 3) [m]."""
+        for track_id, track in list(self._tracks.items()):
+            distance = np.hypot(keep_out[:, 0] - track.fit.centre[0], keep_out[:, 1] - track.fit.centre[1])
+            if (distance < track.fit.radius).any():
+                del self._tracks[track_id]
+                self.counters.evicted += 1
 
     def _merge(self) -> None:
         """Fold every pair of tracks, one of whose circles contains the other's centre, into the older one."""
