@@ -142,3 +142,23 @@ def test_the_skin_contact_is_force_weighted_and_assigned_to_the_nearest_outline(
     np.testing.assert_allclose(contact.direction, [1.0, 0.0])
     assert skin_contact(positions, normals, np.array([0.05, 0.05, 0.0]), [post()], 0.02, 0.2) is None
     assert skin_contact(positions, normals, np.ones(3), [post(x=0.9)], 0.02, 0.2).object_id == -1
+
+
+def test_a_class_once_decided_is_kept_when_the_model_falls_back_to_unknown():
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    touch = Contact(np.array([0.52, 0.0]), X, 2.0, object_id=1)
+    planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.0, [post("elastic", stiffness=300.0)], touch)
+    out = planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.1, [post("unknown")], touch)
+    assert out.intent == APPROACH and out.object_class == "elastic" and planner.decided == {1: "elastic"}
+
+
+def test_an_operable_object_that_does_not_give_way_under_the_push_limit_is_gone_round():
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    spring = post("elastic", stiffness=2000.0)
+    planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.0, [spring], Contact(np.array([0.52, 0.0]), X, 5.0, 1))
+    assert planner.blocking == set()
+    pressed = Contact(np.array([0.52, 0.0]), X, P.push_force, 1)
+    planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.1, [spring], pressed)
+    assert planner.blocking == {1}
+    out = planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.11, [spring], pressed)  # the next tick's g*
+    assert abs(out.local_target[1]) > 0.02

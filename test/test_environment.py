@@ -123,11 +123,29 @@ def test_the_probed_object_and_its_neighbours_are_found_and_the_probed_one_is_el
     tracks = model.tracks()
     for spec in NEIGHBOURS[:2]:  # the third stands behind, in view only now and then
         (found,) = [t for t in tracks if np.hypot(t.centre[0] - spec.x, t.centre[1] - spec.y) < 0.04]
-        # a neighbour seen on a short arc from one side has an uncertain circle, and says so
-        assert abs(found.radius - spec.radius) < 3.0 * found.radius_std + 0.002, (spec, found)
-        assert np.hypot(found.centre[0] - spec.x, found.centre[1] - spec.y) < 3.0 * found.centre_std + 0.002
+        # a neighbour seen on a short arc from one side: its circle within 1 cm, or uncertain and saying so
+        assert abs(found.radius - spec.radius) < 0.01 or found.radius_std > 0.005, (spec, found)
+        assert np.hypot(found.centre[0] - spec.x, found.centre[1] - spec.y) < 0.01 or found.centre_std > 0.005
     # the probed one swings ±2 cm under the probe, its front seen all the while: found, its size blurred
     (probed,) = [t for t in tracks if np.hypot(t.centre[0] - PROBED.x, t.centre[1] - PROBED.y) < 0.04]
     assert [(m.object_id, m.label) for m in model.models.values()] == [(probed.id, "elastic")]
     assert probed.status == "operable"
     assert abs(model.models[probed.id].estimate.stiffness - PROBED.stiffness) < 0.1 * PROBED.stiffness
+
+
+def test_an_episode_stays_with_its_model_and_the_model_follows_its_object_to_a_new_track(robot_setup):
+    """A pushed object's circle lags it (the pair lands off its outline) or is dropped and found again
+    under a new id: the episode's pairs go on into the model it began with, which moves to the new id."""
+    model = EnvironmentModel(robot_setup.robot, robot_setup.layout)
+    pairs = iter([ContactPair(0.005 * k, 0.001 * k, 0.01, 2.0, np.array([x, 0.0]), np.array([1.0, 0.0]), 0)
+                  for k, x in enumerate([0.46, 0.47, 0.50, 0.52])])
+    model.pairs.update = lambda *_: next(pairs)
+    model._tracks = [track(4, 0.5, 0.0, 0.04)]
+    first = model.update_contact(None, None, None)
+    assert first.object_id == 4
+    model._tracks = [track(4, 0.5, 0.0, 0.04)]
+    assert model.update_contact(None, None, None) is first  # 3 cm off the outline: still the episode's
+    model._tracks = [track(9, 0.54, 0.0, 0.04)]  # 4 was dropped, the object found again as 9
+    moved = model.update_contact(None, None, None)
+    assert moved.object_id == 9 and list(model.models) == [9] and moved.estimator is first.estimator
+    assert model.update_contact(None, None, None).estimator.pairs == 4

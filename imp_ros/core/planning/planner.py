@@ -7,12 +7,18 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
   probe it (``probing.probing_force``, x* = k*) until its class is known, or for at most
   ``ProbingParams.max_time`` (then it is taken as inoperable: an object that cannot be understood
   is not pushed), or until the contact has been lost for ``release_time``;
-- approach (s_p): otherwise. x* = g*, the target mapped into ε round the inoperable objects
+- approach (s_p): otherwise. An object's first class other than 'unknown' is the planner's decision
+  and is not revisited (``decided``): the pairs of a push (the object sliding off the tool) fit no
+  contact model and would throw its class back to unknown, and a second probe of it. x* = g*, the target mapped into ε round the inoperable objects
   (``local_target.free_local_target``, eqs. 29–30), and
 
       F* = k_g (g* − x) − k_d ẋ                                  attraction, viscosity  (eqs. 16, 17, 34)
            with each unknown object's viscous field along n_i     (``fields.limit_towards``, eqs. 21–25)
-           + the pushed operable object's expected resistance     (``fields.pushing_force``, eq. 18)
+           + the pushed operable object's expected resistance     (``fields.pushing_force``, eq. 18),
+             the push along n at most ``push_force`` in all and slowed above ``push_speed`` (when the
+             object slips off the tool, what held it back is gone: no lunge); an operable object
+             that the skin feels pressed with ``push_force`` does not give way enough (an elastic
+             one at K Δx = push_force) and is from then on treated as inoperable (``blocking``)
            + each inoperable object's repulsion from its o*       (``fields.repulsive_force``, eqs. 26–27)
 
   bounded by ``max_force``. A contact with something no object of the list explains is slowed like
@@ -28,7 +34,7 @@ planner keeps attracting the tool to it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -63,7 +69,8 @@ class PlannerParams:
     touch_force: float = 0.35  # N, the least push at the creep, so that the skin sees the touch
     clearance: float = 0.01  # m, kept between the tool and an inoperable object
     repulsion_gain: float = 300.0  # N/m, k_0
-    push_force: float = 15.0  # N, most feed-forward for pushing an operable object
+    push_force: float = 15.0  # N, most push on an operable object (attraction and feed-forward)
+    push_speed: float = 0.02  # m/s, pushing faster than this is damped with D_max
     contact_force: float = 0.2  # N, least skin force that is a contact
     release_time: float = 0.5  # s, a probe ends when the contact has been lost this long
     probing: ProbingParams = field(default_factory=ProbingParams)
@@ -124,6 +131,8 @@ class ReactivePlanner:
         self.active_target = 0
         self.reached_times = [math.nan] * len(targets)
         self.not_understood: set[int] = set()  # probed for max_time without a class: treated as inoperable
+        self.decided: dict[int, str] = {}  # object id → its first class other than unknown
+        self.blocking: set[int] = set()  # operable objects pushed with push_force that did not give way
         self._probe: _Probe | None = None
         self._push: _Push | None = None
         self._previous_target: np.ndarray | None = None
@@ -143,6 +152,7 @@ class ReactivePlanner:
         p = self.params
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
         contact = contact if contact is not None and contact.force >= p.contact_force else None
+        objects = self._with_decisions(objects)
         by_id = {o.id: o for o in objects}
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
@@ -172,8 +182,15 @@ class ReactivePlanner:
             contact_force=0.0 if contact is None else contact.force,
         )
 
+    def _with_decisions(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
+        """The objects with their decided classes (recording the new decisions)."""
+        for o in objects:
+            if not o.unknown:
+                self.decided.setdefault(o.id, o.label)
+        return [replace(o, label=self.decided[o.id]) if o.id in self.decided else o for o in objects]
+
     def _inoperable(self, belief: ObjectBelief) -> bool:
-        return belief.inoperable or belief.id in self.not_understood
+        return belief.inoperable or belief.id in self.not_understood or belief.id in self.blocking
 
     def _update_probe(self, tool: np.ndarray, time: float, contact: Contact | None, touched: ObjectBelief | None,
                       by_id: dict[int, ObjectBelief]) -> _Probe | None:
@@ -219,11 +236,17 @@ class ReactivePlanner:
         if contact is not None and touched is None:  # something the object list does not explain
             drive = limit_towards(drive, tool_velocity, contact.direction, p.safe_speed, p.viscous_gain, p.max_damping,
                                   p.touch_force)
-        if touched is not None and touched.operable:
+        if touched is not None and touched.operable and contact.force >= p.push_force:
+            self.blocking.add(touched.id)
+        if touched is not None and touched.operable and touched.id not in self.blocking:
             if self._push is None or self._push.object_id != touched.id:
                 self._push = _Push(touched.id, contact.point.copy())
-            displacement = float((contact.point - self._push.start) @ contact.direction)
-            drive = drive + pushing_force(touched, displacement, tool_velocity, contact.direction, p.push_force)
+            n = contact.direction
+            displacement = float((contact.point - self._push.start) @ n)
+            drive = drive + pushing_force(touched, displacement, tool_velocity, n, p.push_force)
+            along, speed = float(drive @ n), float(tool_velocity @ n)
+            cut = min(along, p.push_force) - p.max_damping * max(0.0, speed - p.push_speed)
+            drive = drive + (cut - along) * n
         elif contact is None:
             self._push = None
         return drive + viscous_force(tool_velocity, p.viscous_gain)

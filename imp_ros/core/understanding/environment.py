@@ -16,7 +16,10 @@ Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [ra
    unknown, fixed, movable or elastic, and the track is marked inoperable (fixed) or operable.
 
 A new contact episode on an object continues its estimate: Δx restarts with the episode, which an
-elastic object (back at rest when released) and a movable one (K ≈ 0) both allow.
+elastic object (back at rest when released) and a movable one (K ≈ 0) both allow. Within an
+episode the pairs stay with the model of its first assigned pair: a pushed object's circle lags
+it, and may be dropped and found again under a new id (the tracker evicts a track the probe stands
+in); the model then moves to the track the contact is on now, if that one has none of its own.
 """
 
 from __future__ import annotations
@@ -144,6 +147,7 @@ class EnvironmentModel:
         self._tracked_at = -math.inf  # s, stamp of that update
         self._tracks: list[Track] = []
         self._statuses: dict[int, str] = {}  # track id → status, from the contact models
+        self._episode: tuple[int, int] | None = None  # (contact episode, id of the model it feeds)
 
     def tracks(self) -> list[Track]:
         """The newest object list, with the statuses the contact models decided since."""
@@ -177,15 +181,25 @@ class EnvironmentModel:
             return None
         self.counters.pairs += 1
         track = nearest_object(self._tracks, pair.point, self.params.assign_distance)
-        if track is None:
+        owner = self._episode[1] if self._episode is not None and self._episode[0] == pair.episode else None
+        if owner is not None:
+            if track is not None and track.id != owner and track.id not in self.models \
+                    and all(t.id != owner for t in self._tracks):
+                self.models[track.id] = replace(self.models.pop(owner), object_id=track.id)  # found again
+                self._statuses.pop(owner, None)
+                owner = track.id
+            model = self.models[owner]
+        elif track is None:
             self.counters.unassigned_pairs += 1
             return None
-        model = self.models.get(track.id)
-        if model is None:
-            model = self.models[track.id] = ObjectContactModel(
-                track.id, RecursiveEstimator(self.params.forgetting, self.params.confidence))
+        else:
+            model = self.models.get(track.id)
+            if model is None:
+                model = self.models[track.id] = ObjectContactModel(
+                    track.id, RecursiveEstimator(self.params.forgetting, self.params.confidence))
+        self._episode = (pair.episode, model.object_id)
         model.add(pair, self.params.classifier, self.params.estimate_every)
-        self._statuses[track.id] = TRACK_STATUS[model.label]
+        self._statuses[model.object_id] = TRACK_STATUS[model.label]
         return model
 
     def update(self, reading: TaxelReading, joint_positions: np.ndarray, joint_velocities: np.ndarray) -> EnvironmentUpdate:
