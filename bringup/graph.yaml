@@ -30,6 +30,7 @@ nodes:
     module: imp_ros.nodes.understanding
     params: [config/understanding.yaml]
     nice: 10
+    lockstep_realtime_priority: 12  # lock-step: the loop would starve it, and the planner waits on its objects
     joint_states: false           # it takes each reading's joint state from the driver bridge
   - name: fake_hardware
     module: imp_ros.nodes.fake_hardware

@@ -10,3 +10,24 @@ planner:
     max_force: 30.0             # N
     virtual_mass: 4.0           # kg, m_a for Δv = F* T / m_a
     status_rate: 10.0           # Hz, /planner/status
+    # Contact fields and intents (paper III-B, III-C; imp_ros/core/planning/). SI units.
+    safe_speed: 0.001           # m/s, V_safe onto an unknown object
+    approach_deceleration: 0.05 # m/s², slowing towards an unknown object
+    creep_gap: 0.003            # m, the last stretch at the creep (the outline's uncertainty)
+    max_damping: 250.0          # N·s/m, D_max of the viscous fields (stability at 100 Hz)
+    touch_force: 0.35           # N, least push at the creep, so that the skin sees the touch
+    clearance: 0.01             # m, kept from inoperable objects
+    repulsion_gain: 300.0       # N/m, k_0
+    push_force: 15.0            # N, most push on an operable object; pressed this hard, it is gone round
+    push_speed: 0.02            # m/s, pushing faster is damped
+    contact_force: 0.2          # N, least skin force that is a contact
+    release_time: 0.5           # s, a probe ends when the contact has been lost this long
+    probe_mean_force: 4.0       # N, F₀ (F₀ + F₁ = F_safe)
+    probe_force_amplitude: 3.0  # N, F₁ < F₀
+    probe_frequency: 0.5        # Hz
+    probe_damping: 60.0         # N·s/m
+    probe_lateral_stiffness: 300.0  # N/m
+    probe_ramp: 1.0             # s
+    probe_max_time: 8.0         # s, still unknown after this: inoperable
+    assign_distance: 0.02       # m
+    contact_timeout: 0.05       # s

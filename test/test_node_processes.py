@@ -107,6 +107,9 @@ def test_the_default_graph_lists_every_node_with_its_scheduling_for_each_mode():
                                       "fake_hardware"]
     recorder = {s.name: s for s in live}["recorder"], {s.name: s for s in lockstep}["recorder"]
     assert (recorder[0].realtime_priority, recorder[0].nice) == (0, 5)  # real time: best effort
-    assert recorder[1].realtime_priority == 10  # lock-step: above the understanding, below the loop
+    assert recorder[1].realtime_priority == 10  # lock-step: below the loop
+    understanding = {s.name: s for s in lockstep}["understanding"]
+    assert 0 < understanding.realtime_priority < min(s.realtime_priority for s in lockstep
+                                                     if s.name in ("controller", "planner", "fake_hardware"))
     assert [s.name for s in live if not s.joint_states] == ["understanding"]
     assert live[-1].start_when_ready

@@ -1,4 +1,5 @@
-"""Reactive planner node: joint states → F* (/planner/force) and Δv (/planner/delta_v) at 100 Hz.
+"""Reactive planner node: joint states, objects, contact models and skin contacts → F* (/planner/force)
+and Δv (/planner/delta_v) at 100 Hz, with the motion intent (/planner/intent).
 
 Ticks on the robot's clock: on the first /joint_states message at or past each multiple of the
 period, it plans from that state (tool position and velocity by forward kinematics) and stamps
@@ -6,6 +7,12 @@ its outputs with that state's stamp. It needs no clock of its own (no /clock, us
 robot time comes with the states, and /diagnostics are stamped with the latest one. Publishes the
 planned state x* (/planner/planned_pose, geometry_msgs/PoseStamped) and the progress through the
 targets (/planner/status, imp_msgs/PlannerStatus).
+
+The environment (core: ``planning.belief``): the newest /understanding/objects and
+/understanding/contact_models make the objects the planner knows; the newest /skin/contacts (the
+pressed taxels, stamped when sensed) the contact, if sensed within ``contact_timeout`` of the
+tick's state. Each tick's decision goes on /planner/intent (imp_msgs/MotionIntent): intent, the
+object in contact with its class and σ, x*, g* and F*.
 """
 
 from __future__ import annotations
@@ -17,18 +24,20 @@ from collections import deque
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
-from imp_msgs.msg import PlannerStatus
+from imp_msgs.msg import ContactModels, MotionIntent, ObjectList, PlannerStatus, TaxelArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from imp_ros import paths
 from imp_ros.core.control.robot_model import RobotModel
-from imp_ros.core.planning.planner import PlannerOutput, PlannerParams, ReactivePlanner
+from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, skin_contact
+from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams, ReactivePlanner
+from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
-from imp_ros.nodes.params import Param, declare_parameters
+from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
 from imp_ros.nodes.timing import CycleTimer
 
@@ -41,6 +50,27 @@ PARAMS = [
     Param("max_force", 30.0, "bound on |F*| [N]", 0.0, 200.0),
     Param("virtual_mass", 4.0, "virtual mass m_a turning F* into Δv [kg]", 0.01, 1000.0),
     Param("status_rate", 10.0, "rate of /planner/status [Hz]", 0.1, 1000.0),
+    Param("safe_speed", 0.001, "V_safe, the creep onto an unknown object [m/s]", 0.0001, 0.1),
+    Param("approach_deceleration", 0.05, "deceleration towards an unknown object [m/s²]", 0.001, 10.0),
+    Param("creep_gap", 0.003, "last stretch to an unknown object at the creep [m]", 0.0, 0.05),
+    Param("max_damping", 250.0, "largest damping of the viscous fields, D_max [N·s/m]", 1.0, 5000.0),
+    Param("touch_force", 0.35, "least push at the creep, so that the skin sees the touch [N]", 0.0, 5.0),
+    Param("clearance", 0.01, "kept between the tool and an inoperable object [m]", 0.0, 0.1),
+    Param("repulsion_gain", 300.0, "k_0 of an inoperable object's repulsion [N/m]", 0.0, 10000.0),
+    Param("push_force", 15.0, "most push on an operable object [N]", 0.0, 30.0),
+    Param("push_speed", 0.02, "pushing faster is damped [m/s]", 0.001, 1.0),
+    Param("contact_force", 0.2, "least skin force that is a contact [N]", 0.0, 10.0),
+    Param("release_time", 0.5, "a probe ends when the contact has been lost this long [s]", 0.01, 10.0),
+    Param("probe_mean_force", 4.0, "F₀ of the probing force [N]", 0.0, 30.0),
+    Param("probe_force_amplitude", 3.0, "F₁ of the probing force [N], below F₀", 0.0, 30.0),
+    Param("probe_frequency", 0.5, "f of the probing force [Hz]", 0.01, 10.0),
+    Param("probe_damping", 60.0, "b, the probe's speed limit [N·s/m]", 0.0, 1000.0),
+    Param("probe_lateral_stiffness", 300.0, "k_l, holds the probe on its line [N/m]", 0.0, 10000.0),
+    Param("probe_ramp", 1.0, "soft start of the probing force [s]", 0.0, 10.0),
+    Param("probe_max_time", 8.0, "an object still unknown after this long is taken as inoperable [s]", 0.1, 120.0),
+    Param("assign_distance", 0.02, "a contact this close to an object's outline is on it [m]", 0.001, 0.2),
+    Param("contact_timeout", 0.05, "a skin contact sensed longer ago than this before the state is old [s]",
+          0.001, 1.0),
 ]
 
 
@@ -54,16 +84,33 @@ class PlannerNode(Node):
         scenario = load_scenario(paths.scenario_path(p["scenario"]), config.reach)
         self.robot = RobotModel(config.tool)
         self.period = 1.0 / p["rate"]
+        if p["probe_force_amplitude"] >= p["probe_mean_force"]:
+            raise ParameterError(f"probe_force_amplitude {p['probe_force_amplitude']} N must be below "
+                                 f"probe_mean_force {p['probe_mean_force']} N (the probe must never pull away)")
+        probing = ProbingParams(p["probe_mean_force"], p["probe_force_amplitude"], p["probe_frequency"],
+                                p["probe_damping"], p["probe_lateral_stiffness"], p["probe_ramp"], p["probe_max_time"])
         self.planner = ReactivePlanner(
             PlannerParams(p["energy_radius"], p["attraction_gain"], p["viscous_gain"], p["max_force"],
-                          p["virtual_mass"], self.period),
+                          p["virtual_mass"], self.period, config.tool.radius, p["safe_speed"],
+                          p["approach_deceleration"], p["creep_gap"], p["max_damping"], p["touch_force"],
+                          p["clearance"], p["repulsion_gain"], p["push_force"], p["push_speed"], p["contact_force"],
+                          p["release_time"], probing),
             np.array(scenario.targets),
             scenario.target_tolerance,
         )
+        self.p = p
+        self.tracks: list[tuple[int, np.ndarray, float]] = []
+        self.models: dict[int, tuple[str, float, tuple[float, float, float]]] = {}
+        self.objects: list[ObjectBelief] = []
+        self.contacts: TaxelArray | None = None
         self.force_pub = self.create_publisher(WrenchStamped, "/planner/force", 10)
         self.delta_v_pub = self.create_publisher(TwistStamped, "/planner/delta_v", 10)
         self.pose_pub = self.create_publisher(PoseStamped, "/planner/planned_pose", 10)
         self.status_pub = self.create_publisher(PlannerStatus, "/planner/status", 10)
+        self.intent_pub = self.create_publisher(MotionIntent, "/planner/intent", 10)
+        self.create_subscription(ObjectList, "/understanding/objects", self.on_objects, 10)
+        self.create_subscription(ContactModels, "/understanding/contact_models", self.on_models, 10)
+        self.create_subscription(TaxelArray, "/skin/contacts", self.on_contacts, 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "/joint_states", self.on_state, 10)
         self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -91,8 +138,44 @@ class PlannerNode(Node):
         self.tick_walls.append(time.monotonic())
         with self.timer:
             position, velocity = self.robot.tool_motion(q, v)
-            out = self.planner.tick(position[:2], velocity[:2], stamp)
+            out = self.planner.tick(position[:2], velocity[:2], stamp, self.objects, self.contact_at(stamp))
         self.publish(out, msg, position[2])
+
+    def on_objects(self, msg: ObjectList) -> None:
+        """The object list (arrays of one length, finite values; else ignored)."""
+        n = len(msg.ids)
+        if [len(msg.x), len(msg.y), len(msg.radius)] != [n] * 3 or not np.isfinite([*msg.x, *msg.y, *msg.radius]).all():
+            self.bad_states += 1
+            return
+        self.tracks = [(int(i), np.array([x, y]), float(r)) for i, x, y, r in zip(msg.ids, msg.x, msg.y, msg.radius)]
+        self.objects = combine(self.tracks, self.models)
+
+    def on_models(self, msg: ContactModels) -> None:
+        """The contact models, by object id."""
+        fields = (msg.stiffness, msg.damping, msg.constant_force, msg.confidence, msg.classes)
+        if any(len(f) != len(msg.object_ids) for f in fields):
+            self.bad_states += 1
+            return
+        self.models = {int(i): (c, float(s), (float(k), float(d), float(f)))
+                       for i, k, d, f, s, c in zip(msg.object_ids, *fields)}
+        self.objects = combine(self.tracks, self.models)
+
+    def on_contacts(self, msg: TaxelArray) -> None:
+        """The newest pressed taxels."""
+        self.contacts = msg
+
+    def contact_at(self, stamp: float) -> Contact | None:
+        """The skin's contact for a tick on the state of ``stamp`` [s]: the newest pressed taxels if sensed
+        within ``contact_timeout`` before it (or after), else None."""
+        msg = self.contacts
+        if msg is None or msg.stale or stamp - to_seconds(msg.header.stamp) > self.p["contact_timeout"]:
+            return None
+        n = len(msg.ids)
+        if [len(msg.positions), len(msg.normals), len(msg.force)] != [3 * n, 3 * n, n]:
+            return None
+        return skin_contact(np.asarray(msg.positions, dtype=float).reshape(n, 3),
+                            np.asarray(msg.normals, dtype=float).reshape(n, 3), np.asarray(msg.force, dtype=float),
+                            self.objects, self.p["assign_distance"], self.p["contact_force"])
 
     def publish(self, out: PlannerOutput, state: JointState, height: float) -> None:
         """F*, Δv, x* and (periodically or on progress) the status, all stamped with the state's stamp."""
@@ -112,6 +195,15 @@ class PlannerNode(Node):
         pose.pose.orientation.x = 1.0  # tool pointing down: 180° about x
         pose.pose.orientation.w = 0.0
         self.pose_pub.publish(pose)
+        intent = MotionIntent(intent=MotionIntent.PERCEIVE if out.intent == PERCEIVE else MotionIntent.APPROACH,
+                              object_id=out.object_id, object_class=out.object_class,
+                              confidence=float(out.confidence), contact_force=float(out.contact_force),
+                              planned_state=[float(v) for v in out.planned_position],
+                              local_target=[float(v) for v in (out.local_target if out.local_target is not None
+                                                               else out.planned_position)],
+                              force=[float(v) for v in out.force])
+        intent.header = wrench.header
+        self.intent_pub.publish(intent)
         if self.tick_count % self.ticks_per_status == 0 or out.active_target != self.last_active:
             status = PlannerStatus(active_target=out.active_target, target_count=len(out.reached_times),
                                    reached_time=list(out.reached_times))

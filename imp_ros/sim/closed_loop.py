@@ -20,7 +20,7 @@ import numpy as np
 
 from imp_ros.core.control.controller import ControllerParams, LowLevelController
 from imp_ros.core.control.inverse_kinematics import home_joint_positions
-from imp_ros.core.planning.belief import Contact, ObjectBelief, skin_contact
+from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, skin_contact
 from imp_ros.core.planning.planner import PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.scenario import Scenario
 from imp_ros.core.skin.protocol import encode_frame
@@ -71,15 +71,9 @@ class LoopTrace:
 
 def beliefs_of(model: EnvironmentModel) -> list[ObjectBelief]:
     """The planner's view of the environment model: each track with its contact model's class and θ̂."""
-    out = []
-    for track in model.tracks():
-        contact_model = model.models.get(track.id)
-        estimate = None if contact_model is None else contact_model.estimate
-        theta = (math.nan,) * 3 if estimate is None else tuple(float(v) for v in estimate.theta)
-        out.append(ObjectBelief(track.id, track.centre, track.radius,
-                                "unknown" if contact_model is None else contact_model.label,
-                                0.0 if estimate is None else float(estimate.confidence), *theta))
-    return out
+    models = {i: (m.label, float(m.estimate.confidence), tuple(float(v) for v in m.estimate.theta))
+              for i, m in model.models.items() if m.estimate is not None}
+    return combine(((t.id, t.centre, t.radius) for t in model.tracks()), models)
 
 
 def reading_contact(reading: TaxelReading | None, beliefs: list[ObjectBelief], params: LoopParams) -> Contact | None:

@@ -13,6 +13,7 @@ skin's total contact force [N] and the object it belongs to (the nearest outline
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,3 +82,15 @@ def skin_contact(positions: np.ndarray, normals: np.ndarray, forces: np.ndarray,
         return None
     belief = nearest_object(objects, point, assign_distance)
     return Contact(point, direction / length, total, -1 if belief is None else belief.id)
+
+
+def combine(tracks: Iterable[tuple[int, np.ndarray, float]],
+            models: Mapping[int, tuple[str, float, tuple[float, float, float]]]) -> list[ObjectBelief]:
+    """Beliefs from the object list ((id, centre [m] (2,), radius [m]) each) and the contact models
+    (id → (class, σ, θ̂ = (K, D, C))); an object without a model is unknown."""
+    out = []
+    for track_id, centre, radius in tracks:
+        label, confidence, theta = models.get(track_id, ("unknown", 0.0, (math.nan,) * 3))
+        out.append(ObjectBelief(int(track_id), np.asarray(centre, dtype=float), float(radius),
+                                label if label in LABELS else "unknown", float(confidence), *map(float, theta)))
+    return out
