@@ -149,3 +149,20 @@ def test_an_episode_stays_with_its_model_and_the_model_follows_its_object_to_a_n
     moved = model.update_contact(None, None, None)
     assert moved.object_id == 9 and list(model.models) == [9] and moved.estimator is first.estimator
     assert model.update_contact(None, None, None).estimator.pairs == 4
+
+
+def test_a_class_once_found_is_not_lost_when_later_pairs_fit_no_model():
+    model = ObjectContactModel(3, RecursiveEstimator())
+    t = np.linspace(0.0, 3.0, 600)
+    dx, v = 0.01 * (t / 3.0 + 0.1 * np.sin(6.0 * t)), 0.01 * (1.0 / 3.0 + 0.6 * np.cos(6.0 * t))
+    for ti, d, vi in zip(t, dx, v):
+        model.add(pair(ti, d, vi, 400.0 * d + 5.0 * vi), ClassifierParams())
+    assert model.label == "elastic"
+    slipping = [pair(3.0 + 0.005 * k, 0.02 + 1e-4 * k, 0.02, f)  # a push that slips: forces unrelated to Δx, ẋ
+                for k, f in enumerate(np.random.default_rng(1).uniform(0.0, 4.5, 600))]
+    alone = ObjectContactModel(4, RecursiveEstimator())
+    for p in slipping:
+        model.add(p, ClassifierParams())
+        alone.add(p, ClassifierParams())
+    assert alone.label == "unknown", "these pairs alone give no class"
+    assert model.label == "elastic"

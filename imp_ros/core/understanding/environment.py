@@ -15,6 +15,8 @@ Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [ra
    contact point's displacement span of its contact episode, ``classification.classify`` names it
    unknown, fixed, movable or elastic, and the track is marked inoperable (fixed) or operable.
 
+A class once found stays until another one is: the pairs of a push after the probe (the object
+sliding off the tool, a spring pushed past its hold) fit no contact model, and σ falls with them.
 A new contact episode on an object continues its estimate: Δx restarts with the episode, which an
 elastic object (back at rest when released) and a movable one (K ≈ 0) both allow. Within an
 episode the pairs stay with the model of its first assigned pair: a pushed object's circle lags
@@ -94,7 +96,8 @@ class ObjectContactModel:
         if self.estimator.pairs % estimate_every:
             return
         self.estimate = self.estimator.estimate()
-        self.label = classify(self.estimate, self.peak_force, self.displacement_span, classifier)
+        label = classify(self.estimate, self.peak_force, self.displacement_span, classifier)
+        self.label = self.label if label == "unknown" else label  # a class once found is not lost
 
 
 @dataclass
