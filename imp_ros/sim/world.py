@@ -40,11 +40,13 @@ class ObjectStates:
 
 
 # The e-skin is a compliant layer over the arm: a robot–object contact is a spring of this stiffness
-# [N/m] (0.7 mm at the 7 N of a probe) with about critical damping [N·s/m] for the ~3 kg the tool's
-# motion carries, not PyBullet's rigid contact, which stops the arm within one 1 ms step: a touch
-# at 1 mm/s then read a 3 N spike (m Δv / Δt), whatever the planner did.
-SKIN_CONTACT_STIFFNESS = 1.0e4
-SKIN_CONTACT_DAMPING = 350.0
+# [N/m] (0.2 mm at the 7 N of a probe) and damper [N·s/m] (a light damping for the ~3 kg the tool's
+# motion carries), not PyBullet's rigid contact, which stops the arm within one 1 ms step: a touch
+# at 1 mm/s then read a 3 N spike (m Δv / Δt), whatever the planner did. The damper's c v is part of
+# a touch's force (1000 N·s/m made a 1.4 mm/s touch read 1.8 N). The skin is in series with what it
+# presses: an object of stiffness K reads as K k_s / (K + k_s) (2000 N/m as ~1,900; 1e4 read 1,700).
+SKIN_CONTACT_STIFFNESS = 3.0e4
+SKIN_CONTACT_DAMPING = 100.0
 
 
 class SimWorld:
