@@ -24,7 +24,7 @@ from imp_ros import paths
 ROOT = paths.repo_root()
 ROS_FREE_TREES = ("imp_ros/core", "imp_ros/sim", "imp_ros/drivers")
 ROS_FREE_FILES = ("imp_ros/paths.py", "imp_ros/bag/typestore.py", "imp_ros/bag/writer.py", "imp_ros/bag/reader.py",
-                  "imp_ros/bag/replay.py", "imp_ros/evaluation/free_space.py")
+                  "imp_ros/bag/replay.py", "imp_ros/bag/trim.py", "imp_ros/evaluation/free_space.py")
 FORBIDDEN = ("rclpy", "imp_ros.nodes")
 
 
