@@ -1,7 +1,8 @@
 """Benchmarks that print numbers (``./imp bench``); results go to docs/BENCHMARKS.md.
 
     sim      fake-hardware physics steps per second, headless, 10 objects (target ≥ 10× real time)
-    compute  controller and planner compute time per cycle, median and p99 (target p99 < 0.5 ms)
+    compute  controller and planner compute time per cycle, median and p99 (target p99 < 0.5 ms), the
+             planner with 15 objects in its local energy domain (target p99 < 0.5 ms)
     skin     frame codec (target ≥ 20,000 frames/s parsed, 256 taxels), taxel kinematics, clock
              alignment, simulated skin cost per frame
     understanding  contact-model estimation cost and accuracy (synthetic), object tracker cost and circle
@@ -88,6 +89,28 @@ def bench_compute(cycles: int = 5000) -> None:
         planner.tick(position[:2], velocity[:2], i * 0.01)
         durations.append(time.perf_counter() - start)
     print(f"planner tick (FK + fields): {_percentiles(durations)}")
+    print(f"planner tick, 15 objects in the local energy domain (unknown, fixed, movable, elastic): "
+          f"{_percentiles(cluttered_ticks(cycles))}")
+
+
+def cluttered_ticks(cycles: int) -> list[float]:
+    """Durations [s] of planner ticks (contact fields only, no FK) with 15 objects 7–12 cm from the tool,
+    of every class, the tool jittering about one spot."""
+    from imp_ros.core.planning.belief import ObjectBelief
+
+    rng = np.random.default_rng(1)
+    tool, labels = np.array([0.5, 0.0]), ("unknown", "fixed", "movable", "elastic")
+    bearings, distances = rng.uniform(0.0, 2.0 * np.pi, 15), rng.uniform(0.07, 0.12, 15)
+    objects = [ObjectBelief(i, tool + d * np.array([np.cos(a), np.sin(a)]), 0.03, labels[i % 4], 0.9, 300.0, 5.0, 1.0)
+               for i, (a, d) in enumerate(zip(bearings, distances))]
+    planner = ReactivePlanner(PlannerParams(), np.array([[0.8, 0.0]]), 0.005)
+    durations = []
+    for i in range(cycles):
+        position, velocity = tool + rng.normal(0.0, 0.002, 2), rng.normal(0.0, 0.01, 2)
+        start = time.perf_counter()
+        planner.tick(position, velocity, i * 0.01, objects)
+        durations.append(time.perf_counter() - start)
+    return durations
 
 
 def bench_skin(frames: int = 1000) -> None:

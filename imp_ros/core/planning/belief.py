@@ -59,11 +59,6 @@ class Contact:
     object_id: int = -1
 
 
-def outline_gap(point: np.ndarray, belief: ObjectBelief) -> float:
-    """Distance [m] from ``point`` (2,) to the object's outline (negative inside its disc)."""
-    return float(np.linalg.norm(point - belief.centre)) - belief.radius
-
-
 def skin_contact(positions: np.ndarray, normals: np.ndarray, forces: np.ndarray, objects: list[ObjectBelief],
                  assign_distance: float, min_force: float) -> Contact | None:
     """The contact of a reading's pressed taxels (positions (k, 3) [m], outward normals (k, 3), forces

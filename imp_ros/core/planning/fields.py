@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from imp_ros.core.planning.belief import ObjectBelief, outline_gap
+from imp_ros.core.planning.belief import ObjectBelief
 
 
 def attractive_force(tool: np.ndarray, planned: np.ndarray, attraction_gain: float) -> np.ndarray:
@@ -80,27 +80,33 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, direction: np.nd
     return force - ((along - cut) + (damping - viscous_gain) * speed) * direction
 
 
-def hausdorff_point(belief: ObjectBelief, tool: np.ndarray, goal: np.ndarray, energy_radius: float,
-                    samples: int = 72) -> np.ndarray | None:
+OUTLINE_SAMPLES = 72  # points of an object's outline searched for o*, every 5°
+_UNIT_CIRCLE = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, OUTLINE_SAMPLES, endpoint=False)),
+                                np.sin(a)])
+
+
+def hausdorff_point(belief: ObjectBelief, tool: np.ndarray, goal: np.ndarray, energy_radius: float) -> np.ndarray | None:
     """o* [m] (eq. 27): of the object's outline points inside ε (the disc of radius r_p about the tool),
-    sampled every 360°/``samples``, the one farthest from the nearer of the tool and the goal; None
-    when none lies in ε."""
-    angles = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
-    outline = belief.centre + belief.radius * np.column_stack([np.cos(angles), np.sin(angles)])
-    inside = np.linalg.norm(outline - tool, axis=1) <= energy_radius
+    sampled every 5°, the one farthest from the nearer of the tool and the goal; None when none
+    lies in ε."""
+    outline = belief.centre + belief.radius * _UNIT_CIRCLE
+    to_tool = np.hypot(outline[:, 0] - tool[0], outline[:, 1] - tool[1])
+    inside = to_tool <= energy_radius
     if not inside.any():
         return None
     points = outline[inside]
-    distance = np.minimum(np.linalg.norm(points - tool, axis=1), np.linalg.norm(points - goal, axis=1))
+    distance = np.minimum(to_tool[inside], np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1]))
     return points[int(np.argmax(distance))]
 
 
 def repulsive_force(tool: np.ndarray, centre: np.ndarray, gap: float, clearance: float, gain: float) -> np.ndarray:
     """k_0 (clearance − gap) (x − o*)/|x − o*| [N] within ``clearance`` [m] of the outline, else 0
     (``centre`` o* [m], ``gap`` the tool surface's distance to the outline [m])."""
+    if gap >= clearance:
+        return np.zeros(2)
     offset = tool - centre
-    length = float(np.linalg.norm(offset))
-    if gap >= clearance or length < 1e-9:
+    length = math.hypot(offset[0], offset[1])
+    if length < 1e-9:
         return np.zeros(2)
     return gain * (clearance - gap) * offset / length
 
@@ -116,6 +122,10 @@ def pushing_force(belief: ObjectBelief, displacement: float, tool_velocity: np.n
     return min(max(expected, 0.0), max_force) * direction
 
 
-def gap_to(tool: np.ndarray, belief: ObjectBelief, tool_radius: float) -> float:
-    """Distance [m] between the tool's surface (a disc of ``tool_radius``) and the object's outline."""
-    return outline_gap(tool, belief) - tool_radius
+def surface_gaps(tool: np.ndarray, objects: list[ObjectBelief], tool_radius: float) -> np.ndarray:
+    """Distance [m] (k,) between the tool's surface (a disc of ``tool_radius``) and each object's outline."""
+    if not objects:
+        return np.empty(0)
+    centres = np.array([o.centre for o in objects])
+    radii = np.array([o.radius for o in objects])
+    return np.hypot(centres[:, 0] - tool[0], centres[:, 1] - tool[1]) - radii - tool_radius

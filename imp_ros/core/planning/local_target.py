@@ -20,6 +20,7 @@ from imp_ros.core.world import local_target
 
 CANDIDATES = 72  # points on ε's boundary, every 5°
 SIDE_HYSTERESIS = 0.01  # m
+_RING = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, CANDIDATES, endpoint=False)), np.sin(a)])
 
 
 @dataclass(frozen=True)
@@ -30,29 +31,37 @@ class Obstacle:
     radius: float
 
 
-def inside(point: np.ndarray, obstacle: Obstacle) -> bool:
-    return float(np.linalg.norm(point - obstacle.centre)) < obstacle.radius
-
-
-def reachable(tool: np.ndarray, point: np.ndarray, obstacle: Obstacle) -> bool:
-    """Whether the straight move tool → point keeps out of the obstacle; from inside it, whether it
-    leaves without going deeper (its nearest point to the centre is where it starts)."""
-    segment = point - tool
-    length2 = float(segment @ segment)
-    along = 0.0 if length2 == 0.0 else float(np.clip((obstacle.centre - tool) @ segment / length2, 0.0, 1.0))
-    if inside(tool, obstacle):
-        return along == 0.0
-    return float(np.linalg.norm(tool + along * segment - obstacle.centre)) >= obstacle.radius
+def free_mask(tool: np.ndarray, points: np.ndarray, obstacles: list[Obstacle]) -> np.ndarray:
+    """Whether each of ``points`` (m, 2) [m] is out of every obstacle and reachable from the tool in a
+    straight line (m,): the move keeps out of each obstacle, or, from inside one, leaves it without
+    going deeper (its nearest point to the centre is where it starts)."""
+    if not obstacles:
+        return np.ones(len(points), dtype=bool)
+    centres = np.array([o.centre for o in obstacles])  # (k, 2)
+    radii = np.array([o.radius for o in obstacles])  # (k,)
+    segments = points - tool  # (m, 2)
+    length2 = np.einsum("ij,ij->i", segments, segments)[:, None]  # (m, 1)
+    to_centre = centres - tool  # (k, 2)
+    along = np.clip(segments @ to_centre.T / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)  # (m, k)
+    apart = tool + along[:, :, None] * segments[:, None, :] - centres  # (m, k, 2): nearest point − centre
+    clear = np.einsum("mkj,mkj->mk", apart, apart) >= radii**2
+    tool_inside = np.einsum("kj,kj->k", to_centre, to_centre) < radii**2  # (k,)
+    reachable = np.where(tool_inside, along == 0.0, clear)
+    offset = points[:, None, :] - centres
+    outside = np.einsum("mkj,mkj->mk", offset, offset) >= radii**2
+    return (reachable & outside).all(axis=1)
 
 
 def free(tool: np.ndarray, point: np.ndarray, obstacles: list[Obstacle]) -> bool:
-    return all(not inside(point, o) and reachable(tool, point, o) for o in obstacles)
+    """``free_mask`` for one point (2,)."""
+    return bool(free_mask(tool, point[None, :], obstacles)[0])
 
 
-def side(tool: np.ndarray, goal: np.ndarray, point: np.ndarray) -> float:
-    """Sign of the cross product (g − x) × (p − x): which side of the line tool → goal the point is on."""
-    a, b = goal - tool, point - tool
-    return float(np.sign(a[0] * b[1] - a[1] * b[0]))
+def side(tool: np.ndarray, goal: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Sign of the cross product (g − x) × (p − x) for each of ``points`` (m, 2): which side of the line
+    tool → goal each is on."""
+    a, b = goal - tool, points - tool
+    return np.sign(a[0] * b[:, 1] - a[1] * b[:, 0])
 
 
 def free_local_target(tool: np.ndarray, goal: np.ndarray, energy_radius: float, obstacles: list[Obstacle],
@@ -61,13 +70,13 @@ def free_local_target(tool: np.ndarray, goal: np.ndarray, energy_radius: float, 
     direct = local_target(tool, goal, energy_radius)
     if free(tool, direct, obstacles):
         return direct
-    angles = np.linspace(0.0, 2.0 * np.pi, CANDIDATES, endpoint=False)
-    ring = tool + energy_radius * np.column_stack([np.cos(angles), np.sin(angles)])
-    candidates = [p for p in ring if free(tool, p, obstacles)]
-    if not candidates:
+    ring = tool + energy_radius * _RING
+    candidates = ring[free_mask(tool, ring, obstacles)]
+    if not len(candidates):
         return tool.copy()
-    cost = np.array([np.linalg.norm(goal - p) for p in candidates])
-    if previous is not None and side(tool, goal, previous) != 0.0:
-        preferred = side(tool, goal, previous)
-        cost = cost + SIDE_HYSTERESIS * np.array([side(tool, goal, p) != preferred for p in candidates])
-    return candidates[int(np.argmin(cost))]
+    cost = np.linalg.norm(goal - candidates, axis=1)
+    if previous is not None:
+        preferred = side(tool, goal, previous[None, :])[0]
+        if preferred != 0.0:
+            cost = cost + SIDE_HYSTERESIS * (side(tool, goal, candidates) != preferred)
+    return candidates[int(np.argmin(cost))].copy()

@@ -40,9 +40,8 @@ import numpy as np
 
 from imp_ros.core.control.limits import clamp_norm
 from imp_ros.core.planning.belief import Contact, ObjectBelief
-from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, gap_to,
-                                          hausdorff_point, limit_towards, pushing_force, repulsive_force,
-                                          viscous_force)
+from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, hausdorff_point,
+                                          limit_towards, pushing_force, repulsive_force, surface_gaps, viscous_force)
 from imp_ros.core.planning.local_target import Obstacle, free_local_target
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 from imp_ros.core.world import in_target_domain
@@ -156,8 +155,9 @@ class ReactivePlanner:
         by_id = {o.id: o for o in objects}
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
-        obstacles = [Obstacle(o.centre, o.radius + p.tool_radius + p.clearance) for o in objects
-                     if self._inoperable(o) and gap_to(tool, o, p.tool_radius) < p.energy_radius]
+        gaps = surface_gaps(tool, objects, p.tool_radius)
+        obstacles = [Obstacle(o.centre, o.radius + p.tool_radius + p.clearance) for o, gap in zip(objects, gaps)
+                     if gap < p.energy_radius and self._inoperable(o)]
         local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target)
         self._previous_target = local
         if probe is not None:
@@ -165,7 +165,7 @@ class ReactivePlanner:
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             intent = PERCEIVE
         else:
-            force = self._approach_force(tool, tool_velocity, goal, local, objects, contact, touched)
+            force = self._approach_force(tool, tool_velocity, goal, local, objects, gaps, contact, touched)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         return PlannerOutput(
@@ -187,7 +187,8 @@ class ReactivePlanner:
         for o in objects:
             if not o.unknown:
                 self.decided.setdefault(o.id, o.label)
-        return [replace(o, label=self.decided[o.id]) if o.id in self.decided else o for o in objects]
+        return [replace(o, label=self.decided[o.id]) if self.decided.get(o.id, o.label) != o.label else o
+                for o in objects]
 
     def _inoperable(self, belief: ObjectBelief) -> bool:
         return belief.inoperable or belief.id in self.not_understood or belief.id in self.blocking
@@ -214,18 +215,19 @@ class ReactivePlanner:
         return probe
 
     def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, goal: np.ndarray, local: np.ndarray,
-                        objects: list[ObjectBelief], contact: Contact | None, touched: ObjectBelief | None) -> np.ndarray:
-        """F* of the intent s_p (module docstring)."""
+                        objects: list[ObjectBelief], gaps: np.ndarray, contact: Contact | None,
+                        touched: ObjectBelief | None) -> np.ndarray:
+        """F* of the intent s_p (module docstring); ``gaps`` [m] from the tool's surface to each object."""
         p = self.params
         cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
         drive = attractive_force(tool, local, p.attraction_gain)
-        for belief in sorted(objects, key=lambda o: gap_to(tool, o, p.tool_radius)):
-            gap = gap_to(tool, belief, p.tool_radius)
+        for index in np.argsort(gaps, kind="stable"):
+            belief, gap = objects[index], float(gaps[index])
             if gap >= p.energy_radius:
-                continue
+                break
             if belief.unknown and not self._inoperable(belief):
                 offset = belief.centre - tool
-                direction = offset / max(float(np.linalg.norm(offset)), 1e-9)
+                direction = offset / max(math.hypot(offset[0], offset[1]), 1e-9)
                 limit = approach_speed_limit(gap, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap)
                 drive = limit_towards(drive, tool_velocity, direction, limit, p.viscous_gain, p.max_damping,
                                       p.touch_force)
