@@ -87,7 +87,9 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
                           "skin_port": skin_port,
                           # lock-step: sim time and wall time part, and the bridge's arrival estimate
                           # needs the clock of every state; in real time 100 Hz saves CPU
-                          **({"clock_rate": 2000.0} if args.fast else {})},
+                          # and it runs at most 0.6× real time, so that the understanding node and the
+                          # recorder, outside the loop, keep up with it on 2 cores
+                          **({"clock_rate": 2000.0, "lockstep_speed_limit": 0.6} if args.fast else {})},
         "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast},
         "planner": {"scenario": scenario.source},
         "understanding": {"table_height": scenario.table.height},

@@ -13,7 +13,7 @@ nodes:
     module: imp_ros.nodes.recorder
     params: [config/recorder.yaml]
     nice: 5
-    lockstep_realtime_priority: 10  # lock-step: the loop answers as fast as it can and would starve it
+    lockstep_realtime_priority: 12  # lock-step: the loop answers as fast as it can and would starve it
   - name: controller
     module: imp_ros.nodes.controller
     params: [config/controller.yaml]
@@ -30,7 +30,7 @@ nodes:
     module: imp_ros.nodes.understanding
     params: [config/understanding.yaml]
     nice: 10
-    lockstep_realtime_priority: 12  # lock-step: the loop would starve it, and the planner waits on its objects
+    lockstep_realtime_priority: 11  # lock-step: the loop would starve it, and the planner waits on its objects
     joint_states: false           # it takes each reading's joint state from the driver bridge
   - name: fake_hardware
     module: imp_ros.nodes.fake_hardware

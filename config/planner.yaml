@@ -16,7 +16,7 @@ planner:
     creep_gap: 0.003            # m, the last stretch at the creep (the outline's uncertainty)
     max_damping: 250.0          # N·s/m, D_max of the viscous fields (stability at 100 Hz)
     touch_force: 0.35           # N, least push at the creep, so that the skin sees the touch
-    clearance: 0.01             # m, kept from inoperable objects
+    clearance: 0.02             # m, kept from inoperable objects (their circles are known to ~1 cm)
     repulsion_gain: 300.0       # N/m, k_0
     push_force: 15.0            # N, most push on an operable object; pressed this hard, it is gone round
     push_speed: 0.02            # m/s, pushing faster is damped

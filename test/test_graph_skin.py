@@ -79,7 +79,7 @@ def test_contact_force_appears_on_the_taxels_that_face_the_post(post_run):
     assert len(pressed) > 50, "the probe stays pressed on the post"
     forces = np.concatenate([f for f, _ in pressed])
     facing = np.concatenate([c for _, c in pressed])
-    assert np.all(forces > 0.2)
+    assert np.all(forces > 0.1)  # the bridge's contact threshold (config/driver_bridge.yaml)
     assert np.median([f.sum() for f, _ in pressed[len(pressed) // 2:]]) > 2.0, "the planner pushes with a few N"
     assert np.mean(facing > 0.7) > 0.95, "contact taxels face the post"
 

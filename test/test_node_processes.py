@@ -107,7 +107,7 @@ def test_the_default_graph_lists_every_node_with_its_scheduling_for_each_mode():
                                       "fake_hardware"]
     recorder = {s.name: s for s in live}["recorder"], {s.name: s for s in lockstep}["recorder"]
     assert (recorder[0].realtime_priority, recorder[0].nice) == (0, 5)  # real time: best effort
-    assert recorder[1].realtime_priority == 10  # lock-step: below the loop
+    assert recorder[1].realtime_priority == 12  # lock-step: below the loop, above the understanding
     understanding = {s.name: s for s in lockstep}["understanding"]
     assert 0 < understanding.realtime_priority < min(s.realtime_priority for s in lockstep
                                                      if s.name in ("controller", "planner", "fake_hardware"))

@@ -47,6 +47,7 @@ PARAMS = [
     Param("clock_rate", 100.0, "rate of /clock [Hz]; divides state_rate (above it: with every state)", 10.0, 2000.0),
     Param("realtime", True, "pace to the wall clock; false: lock-step with the controller, as fast as it goes"),
     Param("lockstep_timeout", 0.5, "wall time [s] to wait for a command before re-publishing the state", 0.01, 10.0),
+    Param("lockstep_speed_limit", 0.0, "lock-step: at most this many times real time (0: no limit)", 0.0, 100.0),
     Param("command_timeout", 0.05, "sim time [s] without a fresh command before the brakes engage", 0.001, 1.0),
     Param("ground_truth_rate", 100.0, "rate of /ground_truth/objects [Hz]", 1.0, 1000.0),
     Param("gui", False, "open a PyBullet window"),
@@ -201,6 +202,15 @@ class FakeHardware(Node):
                 self.publish_state()
                 deadline = time.monotonic() + self.p["lockstep_timeout"]
 
+    def hold_speed_limit(self, executor: Executor, start: float) -> None:
+        """Lock-step: spin while sim time runs ahead of ``lockstep_speed_limit`` × the wall time since
+        ``start`` (0: no limit). The real-time loop answers as fast as it can; the nodes that are not
+        in it (the environment understanding, the recorder) must keep up with it on the same cores."""
+        if self.p["lockstep_speed_limit"] > 0.0:
+            deadline = start + self.sim_time / self.p["lockstep_speed_limit"]
+            while running() and (remaining := deadline - time.monotonic()) > 0:
+                executor.spin_once(timeout_sec=remaining)
+
     def step_physics(self) -> None:
         """One state period of physics, sensing a skin frame at each skin period (sent with the next state)."""
         for _ in range(self.steps_per_state):
@@ -246,6 +256,7 @@ class FakeHardware(Node):
                     executor.spin_once(timeout_sec=remaining)
             else:
                 self.wait_for_answer(executor)
+                self.hold_speed_limit(executor, start)
             self.apply_command()
             self.step_physics()
             self.index += 1

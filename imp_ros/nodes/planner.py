@@ -55,7 +55,7 @@ PARAMS = [
     Param("creep_gap", 0.003, "last stretch to an unknown object at the creep [m]", 0.0, 0.05),
     Param("max_damping", 250.0, "largest damping of the viscous fields, D_max [N·s/m]", 1.0, 5000.0),
     Param("touch_force", 0.35, "least push at the creep, so that the skin sees the touch [N]", 0.0, 5.0),
-    Param("clearance", 0.01, "kept between the tool and an inoperable object [m]", 0.0, 0.1),
+    Param("clearance", 0.02, "kept between the tool and an inoperable object [m]", 0.0, 0.1),
     Param("repulsion_gain", 300.0, "k_0 of an inoperable object's repulsion [N/m]", 0.0, 10000.0),
     Param("push_force", 15.0, "most push on an operable object [N]", 0.0, 30.0),
     Param("push_speed", 0.02, "pushing faster is damped [m/s]", 0.001, 1.0),

@@ -66,7 +66,7 @@ class PlannerParams:
     creep_gap: float = 0.003  # m, the last stretch at V_safe: the outline's uncertainty
     max_damping: float = 250.0  # N·s/m, D_max (stability at 100 Hz)
     touch_force: float = 0.35  # N, the least push at the creep, so that the skin sees the touch
-    clearance: float = 0.01  # m, kept between the tool and an inoperable object
+    clearance: float = 0.02  # m, kept between the tool and an inoperable object (its circle is known to ~1 cm)
     repulsion_gain: float = 300.0  # N/m, k_0
     push_force: float = 15.0  # N, most push on an operable object (attraction and feed-forward)
     push_speed: float = 0.02  # m/s, pushing faster than this is damped with D_max
