@@ -13,7 +13,7 @@ import pytest
 from imp_ros.core.understanding.classification import ClassifierParams
 from imp_ros.core.understanding.contact_pairs import ContactPair
 from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
-from imp_ros.core.understanding.environment import EnvironmentModel, ObjectContactModel, nearest_object
+from imp_ros.core.understanding.environment import EnvironmentModel, ObjectBatch, ObjectContactModel, nearest_object
 from imp_ros.core.understanding.estimation import RecursiveEstimator
 from imp_ros.core.understanding.object_tracker import Track
 from imp_ros.sim.environment_benchmark import APPROACH, NEIGHBOURS, PROBED
@@ -91,15 +91,10 @@ def run_threaded(model: EnvironmentModel, samples) -> None:
     inbox: queue.SimpleQueue = queue.SimpleQueue()
 
     def objects() -> None:
-        batch, probe, first = [], [], None
+        batches = ObjectBatch(model.params.object_period)
         while (item := inbox.get()) is not None:
-            stamp, points, disc = item
-            batch.append(points)
-            probe.append(disc)
-            first = stamp if first is None else first
-            if stamp - first >= model.params.object_period:
-                model.update_objects(stamp, np.concatenate(batch), np.array(probe))
-                batch, probe, first = [], [], None
+            if (batch := batches.add(*item)) is not None:
+                model.update_objects(*batch)
 
     worker = threading.Thread(target=objects)
     worker.start()
@@ -166,3 +161,13 @@ def test_a_class_once_found_is_not_lost_when_later_pairs_fit_no_model():
         alone.add(p, ClassifierParams())
     assert alone.label == "unknown", "these pairs alone give no class"
     assert model.label == "elastic"
+
+
+def test_a_batch_of_points_and_probe_discs_is_handed_over_once_its_period_has_passed():
+    batches = ObjectBatch(0.05)
+    disc = np.array([0.4, 0.0, 0.02])
+    first = batches.add(0.0, np.zeros((2, 2)), disc)
+    assert first is not None and first[1].shape == (2, 2) and first[2].shape == (1, 3), "the first at once"
+    assert batches.add(0.02, np.ones((3, 2)), disc) is None and batches.add(0.04, np.ones((1, 2)), disc) is None
+    stamp, points, discs = batches.add(0.05, np.ones((2, 2)), disc)
+    assert stamp == 0.05 and points.shape == (6, 2) and discs.shape == (3, 3)

@@ -207,9 +207,7 @@ class FakeHardware(Node):
         ``start`` (0: no limit). The real-time loop answers as fast as it can; the nodes that are not
         in it (the environment understanding, the recorder) must keep up with it on the same cores."""
         if self.p["lockstep_speed_limit"] > 0.0:
-            deadline = start + self.sim_time / self.p["lockstep_speed_limit"]
-            while running() and (remaining := deadline - time.monotonic()) > 0:
-                executor.spin_once(timeout_sec=remaining)
+            spin_until(executor, start + self.sim_time / self.p["lockstep_speed_limit"])
 
     def step_physics(self) -> None:
         """One state period of physics, sensing a skin frame at each skin period (sent with the next state)."""
@@ -252,14 +250,19 @@ class FakeHardware(Node):
                 deadline = start + (self.index + 1) * self.state_period
                 if time.monotonic() - deadline > self.state_period:
                     self.overruns += 1  # more than one period behind the wall clock
-                while (remaining := deadline - time.monotonic()) > 0:
-                    executor.spin_once(timeout_sec=remaining)
+                spin_until(executor, deadline)
             else:
                 self.wait_for_answer(executor)
                 self.hold_speed_limit(executor, start)
             self.apply_command()
             self.step_physics()
             self.index += 1
+
+
+def spin_until(executor: Executor, deadline: float) -> None:
+    """Serve callbacks until the monotonic clock reaches ``deadline`` [s] (or shutdown is asked)."""
+    while running() and (remaining := deadline - time.monotonic()) > 0:
+        executor.spin_once(timeout_sec=remaining)
 
 
 def main() -> None:

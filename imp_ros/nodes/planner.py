@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 
 from imp_ros import paths
 from imp_ros.core.control.robot_model import RobotModel
-from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, skin_contact
+from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading_contact
 from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
@@ -39,6 +39,7 @@ from imp_ros.core.scenario import load_scenario
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
+from imp_ros.nodes.skin_messages import from_msg
 from imp_ros.nodes.timing import CycleTimer
 
 PARAMS = [
@@ -167,15 +168,10 @@ class PlannerNode(Node):
     def contact_at(self, stamp: float) -> Contact | None:
         """The skin's contact for a tick on the state of ``stamp`` [s]: the newest pressed taxels if sensed
         within ``contact_timeout`` before it (or after), else None."""
-        msg = self.contacts
-        if msg is None or msg.stale or stamp - to_seconds(msg.header.stamp) > self.p["contact_timeout"]:
+        reading = None if self.contacts is None else from_msg(self.contacts, self.robot.joint_names)
+        if reading is None or stamp - reading.stamp > self.p["contact_timeout"]:
             return None
-        n = len(msg.ids)
-        if [len(msg.positions), len(msg.normals), len(msg.force)] != [3 * n, 3 * n, n]:
-            return None
-        return skin_contact(np.asarray(msg.positions, dtype=float).reshape(n, 3),
-                            np.asarray(msg.normals, dtype=float).reshape(n, 3), np.asarray(msg.force, dtype=float),
-                            self.objects, self.p["assign_distance"], self.p["contact_force"])
+        return reading_contact(reading, self.objects, self.p["assign_distance"], self.p["contact_force"])
 
     def publish(self, out: PlannerOutput, state: JointState, height: float) -> None:
         """F*, Δv, x* and (periodically or on progress) the status, all stamped with the state's stamp."""

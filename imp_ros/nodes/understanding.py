@@ -38,7 +38,7 @@ from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
 from imp_ros.core.understanding.classification import ClassifierParams
-from imp_ros.core.understanding.environment import EnvironmentModel, EnvironmentParams
+from imp_ros.core.understanding.environment import EnvironmentModel, EnvironmentParams, ObjectBatch
 from imp_ros.nodes.conversions import diagnostics, to_time_msg
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
@@ -63,8 +63,8 @@ MARKER_HEIGHT = 0.1  # m, drawn height of an object's cylinder
 class ObjectWorker:
     """A thread that feeds batches of surface points to ``EnvironmentModel.update_objects``."""
 
-    def __init__(self, model: EnvironmentModel, period: float) -> None:
-        self.model, self.period = model, period
+    def __init__(self, model: EnvironmentModel) -> None:
+        self.model = model
         self.timer = CycleTimer(clock=time.thread_time)
         self._inbox: queue.SimpleQueue[tuple[float, np.ndarray, np.ndarray]] = queue.SimpleQueue()
         self._stop = threading.Event()
@@ -81,21 +81,15 @@ class ObjectWorker:
         self._thread.join(timeout=1.0)
 
     def _run(self) -> None:
-        batch: list[np.ndarray] = []
-        probe: list[np.ndarray] = []
-        first = None
+        batches = ObjectBatch(self.model.params.object_period)
         while not self._stop.is_set():
             try:
-                stamp, points, disc = self._inbox.get(timeout=0.1)
+                batch = batches.add(*self._inbox.get(timeout=0.1))
             except queue.Empty:
                 continue
-            batch.append(points)
-            probe.append(disc)
-            first = stamp if first is None else first
-            if stamp - first >= self.period:
+            if batch is not None:
                 with self.timer:
-                    self.model.update_objects(stamp, np.concatenate(batch), np.array(probe))
-                batch, probe, first = [], [], None
+                    self.model.update_objects(*batch)
 
 
 class UnderstandingNode(Node):
@@ -112,11 +106,11 @@ class UnderstandingNode(Node):
         robot = RobotModel(load_robot_config().tool)
         self.joint_names = tuple(robot.joint_names)
         params = EnvironmentParams(table_height=p["table_height"], assign_distance=p["assign_distance"],
-                                   forgetting=p["forgetting"],
+                                   forgetting=p["forgetting"], object_period=p["object_period"],
                                    classifier=ClassifierParams(confidence_threshold=p["confidence_threshold"]))
         self.model = EnvironmentModel(robot, layout, params)
         sys.setswitchinterval(SWITCH_INTERVAL)
-        self.objects = ObjectWorker(self.model, p["object_period"])
+        self.objects = ObjectWorker(self.model)
         self.timer = CycleTimer(clock=time.thread_time)
         self.dropped = {"malformed": 0, "no_joint_state": 0, "missed_readings": 0}
         self.last_sequence: int | None = None

@@ -20,7 +20,7 @@ import numpy as np
 
 from imp_ros.core.control.controller import ControllerParams, LowLevelController
 from imp_ros.core.control.inverse_kinematics import home_joint_positions
-from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, skin_contact
+from imp_ros.core.planning.belief import ObjectBelief, combine, reading_contact
 from imp_ros.core.planning.planner import PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.scenario import Scenario
 from imp_ros.core.skin.protocol import encode_frame
@@ -76,15 +76,6 @@ def beliefs_of(model: EnvironmentModel) -> list[ObjectBelief]:
     return combine(((t.id, t.centre, t.radius) for t in model.tracks()), models)
 
 
-def reading_contact(reading: TaxelReading | None, beliefs: list[ObjectBelief], params: LoopParams) -> Contact | None:
-    """The contact of a reading's taxels (None without a reading or contact)."""
-    if reading is None:
-        return None
-    pressed = reading.contacts()
-    return skin_contact(pressed.positions, pressed.normals, pressed.force, beliefs, params.assign_distance,
-                        params.planner.contact_force)
-
-
 def run_closed_loop(scenario: Scenario, params: LoopParams = LoopParams(), time_limit: float | None = None,
                     seed: int = 0, setup: SkinSetup | None = None) -> LoopTrace:
     """Run ``scenario`` until every target is reached or ``time_limit`` [s] (default: the scenario's)."""
@@ -116,7 +107,8 @@ def run_closed_loop(scenario: Scenario, params: LoopParams = LoopParams(), time_
                 if time - published_at >= params.belief_period - 1e-9:
                     beliefs, published_at = beliefs_of(environment), time
                 position, velocity = robot.tool_motion(q, v)
-                plan = planner.tick(position[:2], velocity[:2], time, beliefs, reading_contact(reading, beliefs, params))
+                contact = reading_contact(reading, beliefs, params.assign_distance, params.planner.contact_force)
+                plan = planner.tick(position[:2], velocity[:2], time, beliefs, contact)
                 states = world.object_states()
                 rows.append((time, position[:2], float(np.linalg.norm(velocity[:2])), plan, states.positions[:, :2], peak))
                 peak = np.zeros(len(scenario.objects))

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
 from imp_ros.evaluation.summary import contact_episodes
 from imp_ros.paths import scenario_path

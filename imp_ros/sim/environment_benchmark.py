@@ -16,7 +16,7 @@ import numpy as np
 
 from imp_ros.core.scenario import ObjectSpec, Table
 from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
-from imp_ros.core.understanding.environment import EnvironmentModel, EnvironmentParams
+from imp_ros.core.understanding.environment import EnvironmentModel, EnvironmentParams, ObjectBatch
 from imp_ros.sim.probing import ProbeParams, default_setup, probe_readings
 
 PROBED = ObjectSpec(name="probed", x=0.50, y=0.0, kind="elastic", radius=0.04, height=0.10, mass=0.2,
@@ -43,20 +43,17 @@ def bench_environment(duration: float = 8.0, seed: int = 0) -> dict[str, float]:
     samples = list(probe_readings(PROBED, duration, seed, ProbeParams(gap=APPROACH), setup, stream, NEIGHBOURS))
     params = EnvironmentParams(table_height=Table().height)
     model = EnvironmentModel(setup.robot, setup.layout, params)
-    reading_costs, object_costs, batch, probe, first = [], [], [], [], None
+    batches, reading_costs, object_costs = ObjectBatch(params.object_period), [], []
     for sample in samples:
         start = time.perf_counter()
         points, disc = model.surface(sample.reading, sample.joint_positions)
         model.update_contact(sample.reading, sample.joint_positions, sample.joint_velocities)
         reading_costs.append(time.perf_counter() - start)
-        batch.append(points)
-        probe.append(disc)
-        first = sample.reading.stamp if first is None else first
-        if sample.reading.stamp - first >= params.object_period:
+        batch = batches.add(sample.reading.stamp, points, disc)
+        if batch is not None:
             start = time.perf_counter()
-            model.update_objects(sample.reading.stamp, np.concatenate(batch), np.array(probe))
+            model.update_objects(*batch)
             object_costs.append(time.perf_counter() - start)
-            batch, probe, first = [], [], None
     labels = [m.label for m in model.models.values()]
     return {"readings": float(len(samples)), "tracks": float(len(model.tracks())),
             "pairs": float(model.counters.pairs), "models": float(len(labels)),

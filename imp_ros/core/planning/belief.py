@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from imp_ros.core.skin.taxel_stream import TaxelReading
 from imp_ros.core.understanding.environment import nearest_object
 
 LABELS = ("unknown", "fixed", "movable", "elastic")
@@ -77,6 +78,16 @@ def skin_contact(positions: np.ndarray, normals: np.ndarray, forces: np.ndarray,
         return None
     belief = nearest_object(objects, point, assign_distance)
     return Contact(point, direction / length, total, -1 if belief is None else belief.id)
+
+
+def reading_contact(reading: TaxelReading | None, objects: list[ObjectBelief], assign_distance: float,
+                    min_force: float) -> Contact | None:
+    """The contact of a reading's taxels with the CONTACT bit (``skin_contact``); None without a reading,
+    or for a stale one."""
+    if reading is None or reading.stale:
+        return None
+    pressed = reading.contacts()
+    return skin_contact(pressed.positions, pressed.normals, pressed.force, objects, assign_distance, min_force)
 
 
 def combine(tracks: Iterable[tuple[int, np.ndarray, float]],

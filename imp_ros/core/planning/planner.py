@@ -117,6 +117,12 @@ class _Push:
     start: np.ndarray
 
 
+def towards(tool: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """The unit vector (2,) from the tool to ``point`` [m]."""
+    offset = point - tool
+    return offset / max(math.hypot(offset[0], offset[1]), 1e-9)
+
+
 class ReactivePlanner:
     """Holds the target sequence, the probe under way and the objects it gave up on; ``tick`` plans."""
 
@@ -209,8 +215,7 @@ class ReactivePlanner:
             elif time - probe.last_contact > p.release_time:
                 probe = None  # lost: the approach brings the tool back to it
         if probe is None and touched is not None and touched.unknown and touched.id not in self.not_understood:
-            offset = touched.centre - tool
-            probe = _Probe(touched.id, time, tool.copy(), offset / max(float(np.linalg.norm(offset)), 1e-9), time)
+            probe = _Probe(touched.id, time, tool.copy(), towards(tool, touched.centre), time)
         self._probe = probe
         return probe
 
@@ -225,13 +230,12 @@ class ReactivePlanner:
             belief, gap = objects[index], float(gaps[index])
             if gap >= p.energy_radius:
                 break
-            if belief.unknown and not self._inoperable(belief):
-                offset = belief.centre - tool
-                direction = offset / max(math.hypot(offset[0], offset[1]), 1e-9)
+            inoperable = self._inoperable(belief)
+            if belief.unknown and not inoperable:
                 limit = approach_speed_limit(gap, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap)
-                drive = limit_towards(drive, tool_velocity, direction, limit, p.viscous_gain, p.max_damping,
-                                      p.touch_force)
-            elif self._inoperable(belief):
+                drive = limit_towards(drive, tool_velocity, towards(tool, belief.centre), limit, p.viscous_gain,
+                                      p.max_damping, p.touch_force)
+            elif inoperable:
                 centre = hausdorff_point(belief, tool, goal, p.energy_radius)
                 if centre is not None:
                     drive = drive + repulsive_force(tool, centre, gap, p.clearance, p.repulsion_gain)

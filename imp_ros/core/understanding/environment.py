@@ -4,7 +4,7 @@ Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [ra
 
 1. objects: the proximity hits' surface points (``proximity_points.surface_points``; the table and
    steep rays left out) update the object domain 𝒪(t) (``object_tracker.ObjectTracker``), the points
-   of ``object_period`` s of readings at a time (its refits cost ~1 ms; objects move slowly);
+   of ``object_period`` s of readings at a time (``ObjectBatch``: a batch of refits costs milliseconds, objects move slowly);
 2. contact: the reading's contact taxels give a stimulus–response pair ψ = [Δx, ẋ, F]
    (``contact_pairs.ContactPairBuilder``, eqs. 5–8), assigned to the object whose circle is
    nearest to the contact point (within ``assign_distance`` of its outline; else counted
@@ -129,6 +129,28 @@ def nearest_object(tracks: Sequence[Disc], point: np.ndarray, within: float) -> 
     return best
 
 
+class ObjectBatch:
+    """The surface points (k, 2) [m] and probe discs (3,) [m] of the readings since the last tracker
+    update, handed over once ``period`` [s] has passed since it (the first reading at once)."""
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self._points: list[np.ndarray] = []
+        self._probe: list[np.ndarray] = []
+        self._since = -math.inf  # s, stamp of the last hand-over
+
+    def add(self, stamp: float, points: np.ndarray, probe: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """One reading's points and probe disc, sensed at ``stamp`` [s]; the batch ``update_objects``
+        takes (stamp, points (k, 2), discs (m, 3)) when it is due, else None."""
+        self._points.append(points)
+        self._probe.append(probe)
+        if stamp - self._since < self.period:
+            return None
+        batch = (stamp, np.concatenate(self._points), np.array(self._probe))
+        self._points, self._probe, self._since = [], [], stamp
+        return batch
+
+
 class EnvironmentModel:
     """Objects from proximity, contact pairs and a contact model per touched object.
 
@@ -145,9 +167,7 @@ class EnvironmentModel:
         self.tracker = ObjectTracker(params.tracker)
         self.pairs = ContactPairBuilder(robot, layout, params.table_height, params.pairs)
         self.models: dict[int, ObjectContactModel] = {}
-        self._points: list[np.ndarray] = []  # surface points since the tracker's last update
-        self._probe: list[np.ndarray] = []  # the probe's discs meanwhile
-        self._tracked_at = -math.inf  # s, stamp of that update
+        self._batch = ObjectBatch(params.object_period)  # for ``update``
         self._tracks: list[Track] = []
         self._statuses: dict[int, str] = {}  # track id → status, from the contact models
         self._episode: tuple[int, int] | None = None  # (contact episode, id of the model it feeds)
@@ -169,8 +189,9 @@ class EnvironmentModel:
     def update_objects(self, stamp: float, points: np.ndarray, probe: np.ndarray) -> list[Track]:
         """The tracker on surface points (k, 2) [m] sensed up to ``stamp`` [s], while the probe was on
         the discs ``probe`` (m, 3) (x, y, radius [m]: no object there); the new object list."""
+        known = {t.id for t in self._tracks}
         for track_id, status in list(self._statuses.items()):
-            if any(t.id == track_id for t in self._tracks):
+            if track_id in known:
                 self.tracker.set_status(track_id, status)
         self._tracks = self.tracker.update(stamp, points, probe)
         return self.tracks()
@@ -208,11 +229,8 @@ class EnvironmentModel:
     def update(self, reading: TaxelReading, joint_positions: np.ndarray, joint_velocities: np.ndarray) -> EnvironmentUpdate:
         """One reading with the joint state at its stamp, both paths in this thread; stale readings
         only feed the pair builder's bookkeeping (it rejects them)."""
-        points, probe = self.surface(reading, joint_positions)
-        self._points.append(points)
-        self._probe.append(probe)
-        if reading.stamp - self._tracked_at >= self.params.object_period:
-            self.update_objects(reading.stamp, np.concatenate(self._points), np.array(self._probe))
-            self._points, self._probe, self._tracked_at = [], [], reading.stamp
+        batch = self._batch.add(reading.stamp, *self.surface(reading, joint_positions))
+        if batch is not None:
+            self.update_objects(*batch)
         changed = self.update_contact(reading, joint_positions, joint_velocities)
         return EnvironmentUpdate(self.tracks(), changed)
