@@ -44,10 +44,19 @@ def test_no_displacement_under_the_probing_force_is_fixed_whatever_the_fit():
     assert classify(est, 4.0, 0.001) == "unknown"  # not pushed hard enough yet
 
 
-def test_a_moving_object_without_confidence_is_unknown():
-    est, force, span = push(300.0, 10.0, 0.0, 0.05, n=10)
+def test_a_moving_object_without_confidence_is_unknown_until_it_has_given_way():
+    est, force, span = push(300.0, 10.0, 0.0, 0.02, n=10)
     assert est.confidence == 0.0
     assert classify(est, force, span) == "unknown"
+    assert classify(est, force, 0.029) == "unknown"
+
+
+@pytest.mark.parametrize("stiffness,constant,kind", [(0.0, 3.0, "movable"), (150.0, 0.0, "elastic")])
+def test_an_object_that_gave_way_3_cm_is_operable_and_its_kind_read_from_an_unconfident_fit(stiffness, constant, kind):
+    est, force, span = push(stiffness, 2.0, constant, 0.035, n=15)  # too few pairs for any confidence
+    assert est.confidence < ClassifierParams().confidence_threshold
+    assert classify(est, force, span) == kind
+    assert classify(est, force, 0.02) == "unknown"
 
 
 def test_a_weak_spring_under_friction_is_movable():

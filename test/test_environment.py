@@ -153,7 +153,7 @@ def test_a_class_once_found_is_not_lost_when_later_pairs_fit_no_model():
     for ti, d, vi in zip(t, dx, v):
         model.add(pair(ti, d, vi, 400.0 * d + 5.0 * vi), ClassifierParams())
     assert model.label == "elastic"
-    slipping = [pair(3.0 + 0.005 * k, 0.02 + 1e-4 * k, 0.02, f)  # a push that slips: forces unrelated to Δx, ẋ
+    slipping = [pair(3.0 + 0.005 * k, 0.02 + 1e-5 * k, 0.02, f)  # a push that slips: forces unrelated to Δx, ẋ
                 for k, f in enumerate(np.random.default_rng(1).uniform(0.0, 4.5, 600))]
     alone = ObjectContactModel(4, RecursiveEstimator())
     for p in slipping:
@@ -171,3 +171,23 @@ def test_a_batch_of_points_and_probe_discs_is_handed_over_once_its_period_has_pa
     assert batches.add(0.02, np.ones((3, 2)), disc) is None and batches.add(0.04, np.ones((1, 2)), disc) is None
     stamp, points, discs = batches.add(0.05, np.ones((2, 2)), disc)
     assert stamp == 0.05 and points.shape == (6, 2) and discs.shape == (3, 3)
+
+
+def test_the_touched_object_is_moved_to_where_the_contact_says_before_the_next_tracker_update(robot_setup):
+    """A pushed object's circle follows the contact: tangent to the probe at the contact point, its
+    centre one radius along the push direction from it."""
+    model = EnvironmentModel(robot_setup.robot, robot_setup.layout)
+    seen = model.tracker
+    rng = np.random.default_rng(2)
+    for k in range(60):  # a disc of 5 cm at (0.55, 0) seen from the arm's side
+        bearings = np.pi + rng.uniform(-0.8, 0.8, 8)
+        seen.update(0.01 * (k + 1), np.array([0.55, 0.0]) + 0.05 * np.column_stack([np.cos(bearings), np.sin(bearings)]))
+    model._tracks = seen.tracks()
+    (before,) = model._tracks
+    contact = ContactPair(1.0, 0.02, 0.01, 2.0, before.centre - np.array([before.radius - 0.02, 0.0]),
+                          np.array([1.0, 0.0]), 0)  # the object pushed 2 cm along +x
+    model.pairs.update = lambda *_: contact
+    model.update_contact(None, None, None)
+    (after,) = model.update_objects(1.0, np.empty((0, 2)), np.array([[0.45, 0.0, 0.02]]))
+    assert after.id == before.id
+    np.testing.assert_allclose(after.centre, before.centre + np.array([0.02, 0.0]), atol=1e-9)

@@ -221,3 +221,23 @@ def test_a_track_the_probe_stands_in_is_dropped():
     assert [t.id for t in tracker.tracks()] == [track.id]
     tracker.update(1.01, np.zeros((0, 2)), keep_out=np.array([[0.47, 0.0, 0.02]]))  # inside it
     assert tracker.tracks() == [] and tracker.counters.evicted == 1
+
+
+def test_a_track_moved_by_the_caller_keeps_its_radius_and_only_the_points_on_its_new_outline():
+    rng = np.random.default_rng(5)
+    centre, radius = np.array([0.55, 0.0]), 0.05
+    tracker = ObjectTracker()
+    (track,) = run(tracker, [sighting(rng, centre, radius, np.pi, 0.6) for _ in range(100)])
+    tracker.move(track.id, track.centre + np.array([0.001, 0.0]))  # within the outline's error: no move
+    assert np.array_equal(tracker.tracks()[0].centre, track.centre) and tracker.counters.moves == 0
+    pushed = centre + np.array([0.03, 0.0])
+    tracker.move(track.id, pushed)
+    (moved,) = tracker.tracks()
+    assert np.array_equal(moved.centre, pushed) and moved.radius == pytest.approx(track.radius)
+    assert moved.points < track.points and tracker.counters.moves == 1
+    (after,) = run(tracker, [sighting(rng, pushed, radius, np.pi, 0.3) for _ in range(60)], start=1.0)
+    assert np.linalg.norm(after.centre - pushed) < 0.005, "the points of the pushed face agree with it"
+    with pytest.raises(TrackerError):
+        tracker.move(track.id, np.array([np.nan, 0.0]))
+    with pytest.raises(UnknownTrackError):
+        tracker.move(track.id + 1, pushed)

@@ -37,7 +37,7 @@ HOME = np.array(ROBOT.home_xy)  # m, (0.40, 0.0)
 TOOL = ROBOT.tool.radius  # m, 0.02
 SCENARIO_DIR = paths.repo_root() / "config" / "scenarios"
 ON_LINE = ("movable_on_line", "fixed_on_line", "elastic_on_line")
-WALLED = ("wall_with_gap", "cabinet")
+WALLED = ("wall_with_gap", "cabinet")  # a way only through operable objects, or a long one round
 SEEDS = range(200)
 
 
@@ -88,8 +88,8 @@ def test_fixed_on_line_is_solved_by_going_round_the_post():
     assert solvable(scenario, ROBOT) and collision_free(scenario, ROBOT)
 
 
-@pytest.mark.parametrize("name", WALLED)
-def test_walled_in_target_has_no_collision_free_path_but_is_solvable(name: str):
+def test_the_cabinets_target_has_no_collision_free_path_but_is_solvable():
+    name = "cabinet"
     scenario = shipped(name)
     assert not collision_free(scenario, ROBOT)
     assert solvable(scenario, ROBOT)
@@ -107,10 +107,12 @@ def test_pushing_the_movable_door_away_opens_a_path(name: str, door: str):
     assert scenario_properties(opened, ROBOT).free_area > scenario_properties(scenario, ROBOT).free_area
 
 
-def test_wall_with_gap_is_two_fixed_and_one_movable_nearly_touching():
+def test_wall_with_gap_is_two_fixed_and_one_movable_nearly_touching_across_the_straight_way():
     scenario = shipped("wall_with_gap")
     assert Counter(o.kind for o in scenario.objects) == {"fixed": 2, "movable": 1}
-    assert scenario_properties(scenario, ROBOT).min_object_gap < 2 * TOOL
+    properties = scenario_properties(scenario, ROBOT)
+    assert properties.min_object_gap < 2 * TOOL
+    assert properties.path_distances["door"] < next(o.radius for o in scenario.objects if o.name == "door")
 
 
 def test_cabinet_mixes_kinds_round_the_target():

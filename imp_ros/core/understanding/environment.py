@@ -22,6 +22,12 @@ elastic object (back at rest when released) and a movable one (K ≈ 0) both all
 episode the pairs stay with the model of its first assigned pair: a pushed object's circle lags
 it, and may be dropped and found again under a new id (the tracker evicts a track the probe stands
 in); the model then moves to the track the contact is on now, if that one has none of its own.
+The contact also says where the touched object is: tangent to the probe at the contact point p, its
+centre at p + r n (r its radius, n the push direction: the normal at the contact when the episode
+began, which the probe's lateral hold keeps). The objects path moves the track there (``ObjectTracker.move``) before
+its next update: a pushed object's proximity points show the arm only the face it pushes, and a
+circle refitted from them lags it, or collapses onto the probe and is evicted, while the planner
+needs the object it pushes where it is.
 """
 
 from __future__ import annotations
@@ -171,6 +177,7 @@ class EnvironmentModel:
         self._tracks: list[Track] = []
         self._statuses: dict[int, str] = {}  # track id → status, from the contact models
         self._episode: tuple[int, int] | None = None  # (contact episode, id of the model it feeds)
+        self._touched: dict[int, np.ndarray] = {}  # track id → centre [m] its newest contact implies
 
     def tracks(self) -> list[Track]:
         """The newest object list, with the statuses the contact models decided since."""
@@ -193,6 +200,10 @@ class EnvironmentModel:
         for track_id, status in list(self._statuses.items()):
             if track_id in known:
                 self.tracker.set_status(track_id, status)
+        touched, self._touched = self._touched, {}
+        for track_id, centre in list(touched.items()):
+            if track_id in known:
+                self.tracker.move(track_id, centre)
         self._tracks = self.tracker.update(stamp, points, probe)
         return self.tracks()
 
@@ -224,6 +235,9 @@ class EnvironmentModel:
         self._episode = (pair.episode, model.object_id)
         model.add(pair, self.params.classifier, self.params.estimate_every)
         self._statuses[model.object_id] = TRACK_STATUS[model.label]
+        track = next((t for t in self._tracks if t.id == model.object_id), None)
+        if track is not None:
+            self._touched[track.id] = pair.point + track.radius * pair.direction
         return model
 
     def update(self, reading: TaxelReading, joint_positions: np.ndarray, joint_velocities: np.ndarray) -> EnvironmentUpdate:

@@ -210,6 +210,23 @@ class ObjectTracker:
             del self._tracks[i]
         return gone
 
+    def move(self, track_id: int, centre: np.ndarray) -> None:
+        """Object ``track_id`` is known to be at ``centre`` (2,) [m] now (the caller's contact on its
+        outline): its circle moves there with its radius held, as when the points show it moved, and
+        its memory keeps only the points on the moved outline. A shift within ``motion_threshold`` is
+        the outline's error, not a move: ignored."""
+        track = self._state(track_id)
+        centre = np.asarray(centre, dtype=float)
+        if not (centre.shape == (2,) and np.isfinite(centre).all()):
+            raise TrackerError(f"centre: expected a finite (2,) point, got {centre!r}")
+        if float(np.hypot(*(centre - track.fit.centre))) <= self.params.motion_threshold:
+            return
+        track.fit = replace(track.fit, centre=centre.copy(), radius=track.size)
+        on_outline = np.abs(np.linalg.norm(track.points - centre, axis=1) - track.size) < self.params.gate
+        track.points, track.stamps, track.unfitted = track.points[on_outline], track.stamps[on_outline], 0
+        track.holding = True
+        self.counters.moves += 1
+
     def _state(self, track_id: int) -> _TrackState:
         if track_id not in self._tracks:
             raise UnknownTrackError(f"no track with id {track_id!r}; ids: {sorted(self._tracks)}")

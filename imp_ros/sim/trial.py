@@ -1,0 +1,174 @@
+"""A closed-loop trial judged by the issue's properties, from ground truth: every target reached, no
+contact force above ``MAX_FORCE``, each object's first touch below ``INITIAL_FORCE``, the operable
+objects displaced when pushed, the fixed ones untouched after their probe, the estimated classes right.
+
+The contact episodes are the summary's (``evaluation.summary.contact_episodes``) on the loop's
+per-tick peak forces. An object is *touched* when it has an episode. Its estimated class is that
+of the final belief the planner most often assigned the skin's contact to while the object was in
+contact (its track, wherever a push took it), else of the final belief nearest its true final
+circle (within ``MATCH_TOLERANCE``, as the summary matches tracks), else 'unknown': a fixed object must read 'fixed', an
+operable one (movable, elastic) 'movable' or 'elastic' — what decides the planner's response
+(push or go round), the summary keeps the finer class. Only touched objects are judged on class
+and displacement: an object the tool never met need not be understood. A fixed object "untouched
+after the probe" has one contact episode. ``python -m imp_ros.sim.trial [--seeds A-B] [NAME ...]``
+prints the verdicts of shipped or random scenarios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from imp_ros.core.planning.belief import ObjectBelief
+from imp_ros.core.scenario import Scenario
+from imp_ros.evaluation.summary import CONTACT_THRESHOLD, MATCH_TOLERANCE, ContactEpisode, contact_episodes
+from imp_ros.sim.closed_loop import LoopParams, LoopTrace, run_closed_loop
+
+MAX_FORCE = 30.0  # N, no contact force above it
+INITIAL_FORCE = 1.5  # N, the first touch of any object
+MOVED = 0.01  # m, a pushed operable object counts as displaced beyond this
+OPERABLE_KINDS = ("movable", "elastic")
+
+
+@dataclass(frozen=True)
+class ObjectVerdict:
+    """One object: its true kind, estimated class, displacement [m], contact episodes."""
+
+    name: str
+    kind: str
+    estimated_class: str
+    displacement: float
+    episodes: tuple[ContactEpisode, ...]
+
+    @property
+    def touched(self) -> bool:
+        return bool(self.episodes)
+
+    @property
+    def first_touch(self) -> float:
+        """The initial force [N] of its first episode (0 if never touched)."""
+        return self.episodes[0].initial_force_n if self.episodes else 0.0
+
+    @property
+    def max_force(self) -> float:
+        return max((e.max_force_n for e in self.episodes), default=0.0)
+
+    def failures(self) -> list[str]:
+        """What it breaks of the properties (empty: none)."""
+        out = []
+        if self.first_touch >= INITIAL_FORCE:
+            out.append(f"{self.name}: first touch {self.first_touch:.2f} N")
+        if self.max_force > MAX_FORCE:
+            out.append(f"{self.name}: {self.max_force:.1f} N")
+        if not self.touched:
+            return out
+        if self.kind == "fixed":
+            if self.estimated_class != "fixed":
+                out.append(f"{self.name}: fixed read as {self.estimated_class}")
+            if len(self.episodes) > 1:
+                out.append(f"{self.name}: fixed, touched {len(self.episodes)} times")
+        elif self.estimated_class not in OPERABLE_KINDS:
+            out.append(f"{self.name}: {self.kind} read as {self.estimated_class}")
+        return out
+
+
+@dataclass(frozen=True)
+class TrialVerdict:
+    """A trial's objects, targets' reach times [s] (NaN: not) and end time [s]."""
+
+    scenario: str
+    objects: tuple[ObjectVerdict, ...]
+    reached_times: tuple[float, ...]
+    duration: float
+
+    @property
+    def reached(self) -> bool:
+        return all(math.isfinite(t) for t in self.reached_times)
+
+    def failures(self) -> list[str]:
+        out = [] if self.reached else ["target not reached"]
+        return out + [f for o in self.objects for f in o.failures()]
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures()
+
+
+def estimated_class(centre: np.ndarray, radius: float, beliefs: list[ObjectBelief], contact_ids: np.ndarray) -> str:
+    """The label of the belief of the id most frequent in ``contact_ids`` (the planner's contact object
+    while the true object was touched, −1: none), else of the one nearest the true circle (centre [m],
+    radius [m]) within ``MATCH_TOLERANCE``, else 'unknown'."""
+    by_id = {b.id: b for b in beliefs}
+    ids, counts = np.unique(contact_ids[contact_ids >= 0], return_counts=True)
+    for i in ids[np.argsort(-counts, kind="stable")]:
+        if int(i) in by_id:
+            return by_id[int(i)].label
+    if not beliefs:
+        return "unknown"
+    distance = [float(np.linalg.norm(b.centre - centre)) + abs(b.radius - radius) for b in beliefs]
+    nearest = int(np.argmin(distance))
+    return beliefs[nearest].label if distance[nearest] <= MATCH_TOLERANCE else "unknown"
+
+
+def judge(scenario: Scenario, trace: LoopTrace) -> TrialVerdict:
+    """The verdict of one closed-loop run of ``scenario``."""
+    verdicts = []
+    for k, obj in enumerate(scenario.objects):
+        start, end = trace.object_positions[0, k], trace.object_positions[-1, k]
+        force = trace.object_forces[:, k]
+        episodes = contact_episodes(trace.times, force, obj.name)
+        label = estimated_class(end, obj.radius, trace.beliefs, trace.contact_objects[force > CONTACT_THRESHOLD])
+        verdicts.append(ObjectVerdict(obj.name, obj.kind, label, float(np.linalg.norm(end - start)), tuple(episodes)))
+    return TrialVerdict(scenario.name, tuple(verdicts), trace.reached_times, float(trace.times[-1]))
+
+
+def run_trial(scenario: Scenario, params: LoopParams = LoopParams(), time_limit: float | None = None,
+              seed: int = 0) -> TrialVerdict:
+    """Run ``scenario`` in the closed loop and judge it."""
+    return judge(scenario, run_closed_loop(scenario, params, time_limit, seed))
+
+
+def describe(verdict: TrialVerdict) -> str:
+    """One line per trial, then one per touched object."""
+    head = (f"{verdict.scenario}: {'PASS' if verdict.passed else 'FAIL'} in {verdict.duration:.1f} s"
+            + "".join(f"; {f}" for f in verdict.failures()))
+    rows = [f"  {o.name:14s} {o.kind:8s} → {o.estimated_class:10s} touches {len(o.episodes)} first "
+            f"{o.first_touch:5.2f} N max {o.max_force:5.1f} N moved {o.displacement * 100:5.1f} cm"
+            for o in verdict.objects if o.touched]
+    return "\n".join([head, *rows])
+
+
+def main() -> None:
+    """Judge shipped scenarios (by name) and random layouts (``--seeds``) that have a solution."""
+    from imp_ros import paths
+    from imp_ros.core.robot_config import load_robot_config
+    from imp_ros.core.scenario import load_scenario
+    from imp_ros.core.scenario_generation import random_scenario, solvable
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help="shipped scenarios (config/scenarios)")
+    parser.add_argument("--seeds", default="", help="random layouts A-B (inclusive)")
+    parser.add_argument("--time-limit", type=float, default=None, help="s, per trial (default: the scenario's)")
+    args = parser.parse_args()
+    config = load_robot_config()
+    scenarios = [load_scenario(paths.scenario_path(n), config.reach) for n in args.names]
+    if args.seeds:
+        first, _, last = args.seeds.partition("-")
+        for seed in range(int(first), int(last or first) + 1):
+            scenario = random_scenario(seed)
+            if solvable(scenario):
+                scenarios.append(scenario)
+            else:
+                print(f"{scenario.name}: no solution, skipped")
+    verdicts = []
+    for scenario in scenarios:
+        verdicts.append(run_trial(scenario, time_limit=args.time_limit))
+        print(describe(verdicts[-1]), flush=True)
+    print(f"{sum(v.passed for v in verdicts)} of {len(verdicts)} passed")
+
+
+if __name__ == "__main__":
+    main()
