@@ -13,6 +13,7 @@ from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point,
                                           repulsive_force)
 from imp_ros.core.planning.local_target import Obstacle, free, free_local_target
 from imp_ros.core.planning.planner import APPROACH, PERCEIVE, PlannerParams, ReactivePlanner
+from imp_ros.core.planning.probing import ProbingParams, probing_force
 
 P = PlannerParams()
 CRUISE = P.attraction_gain * P.energy_radius / P.viscous_gain
@@ -162,3 +163,26 @@ def test_an_operable_object_that_does_not_give_way_under_the_push_limit_is_gone_
     assert planner.blocking == {1}
     out = planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.11, [spring], pressed)  # the next tick's g*
     assert abs(out.local_target[1]) > 0.02
+
+
+def test_a_push_never_drives_the_tool_into_an_unknown_neighbour_faster_than_its_approach_allows():
+    """The pushed object's resistance is added before the neighbours' viscous fields: pushing a movable
+    object at 27° off +x, towards an unknown one 2 mm to the side, the force towards it is the touch force's."""
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    n = np.array([2.0, 1.0]) / math.sqrt(5.0)
+    movable = ObjectBelief(1, np.array([0.50, 0.0]) + 0.06 * n, 0.04, "movable", stiffness=0.0, damping=5.0,
+                           constant_force=6.0)
+    side = ObjectBelief(2, np.array([0.50, 0.062]), 0.04, "unknown")  # 2 mm from the tool at (0.50, 0)
+    out = planner.tick(np.array([0.50, 0.0]), np.array([0.01, 0.0]), 0.0, [movable, side],
+                       Contact(np.array([0.50, 0.0]) + 0.02 * n, n, 6.0, object_id=1))
+    to_side = np.array([0.0, 1.0])
+    assert out.force[0] > 5.0, "the push goes on"
+    assert out.force @ to_side <= P.touch_force + 1e-9
+
+
+def test_the_probe_is_damped_with_d_max_above_its_speed_limit():
+    probe = ProbingParams()
+    start, now = np.array([0.5, 0.0]), 2.0
+    slow = probing_force(probe, start, X, now, start, (probe.max_speed - 0.01) * X)
+    fast = probing_force(probe, start, X, now, start, (probe.max_speed + 0.01) * X)
+    assert (slow - fast) @ X == pytest.approx(probe.damping * 0.02 + probe.max_damping * 0.01)

@@ -15,6 +15,8 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
       F* = k_g (g* − x) − k_d ẋ                                  attraction, viscosity  (eqs. 16, 17, 34)
            with each unknown object's viscous field along n_i     (``fields.limit_towards``, eqs. 21–25)
            + the pushed operable object's expected resistance     (``fields.pushing_force``, eq. 18),
+             before the unknown objects' viscous fields, so that a push never drives the tool into
+             a neighbour faster than their approach allows,
              the push along n at most ``push_force`` in all and slowed above ``push_speed`` (when the
              object slips off the tool, what held it back is gone: no lunge); an operable object
              that the skin feels pressed with ``push_force`` does not give way enough (an elastic
@@ -226,6 +228,19 @@ class ReactivePlanner:
         p = self.params
         cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
         drive = attractive_force(tool, local, p.attraction_gain)
+        if touched is not None and touched.operable and contact.force >= p.push_force:
+            self.blocking.add(touched.id)
+        if touched is not None and touched.operable and touched.id not in self.blocking:
+            if self._push is None or self._push.object_id != touched.id:
+                self._push = _Push(touched.id, contact.point.copy())
+            n = contact.direction
+            displacement = float((contact.point - self._push.start) @ n)
+            drive = drive + pushing_force(touched, displacement, tool_velocity, n, p.push_force)
+            along, speed = float(drive @ n), float(tool_velocity @ n)
+            cut = min(along, p.push_force) - p.max_damping * max(0.0, speed - p.push_speed)
+            drive = drive + (cut - along) * n
+        elif contact is None:
+            self._push = None
         for index in np.argsort(gaps, kind="stable"):
             belief, gap = objects[index], float(gaps[index])
             if gap >= p.energy_radius:
@@ -242,17 +257,4 @@ class ReactivePlanner:
         if contact is not None and touched is None:  # something the object list does not explain
             drive = limit_towards(drive, tool_velocity, contact.direction, p.safe_speed, p.viscous_gain, p.max_damping,
                                   p.touch_force)
-        if touched is not None and touched.operable and contact.force >= p.push_force:
-            self.blocking.add(touched.id)
-        if touched is not None and touched.operable and touched.id not in self.blocking:
-            if self._push is None or self._push.object_id != touched.id:
-                self._push = _Push(touched.id, contact.point.copy())
-            n = contact.direction
-            displacement = float((contact.point - self._push.start) @ n)
-            drive = drive + pushing_force(touched, displacement, tool_velocity, n, p.push_force)
-            along, speed = float(drive @ n), float(tool_velocity @ n)
-            cut = min(along, p.push_force) - p.max_damping * max(0.0, speed - p.push_speed)
-            drive = drive + (cut - along) * n
-        elif contact is None:
-            self._push = None
         return drive + viscous_force(tool_velocity, p.viscous_gain)
