@@ -10,7 +10,9 @@ circle (within ``MATCH_TOLERANCE``, as the summary matches tracks), else 'unknow
 operable one (movable, elastic) 'movable' or 'elastic' — what decides the planner's response
 (push or go round), the summary keeps the finer class. Only touched objects are judged on class
 and displacement: an object the tool never met need not be understood. A fixed object "untouched
-after the probe" has one contact episode. ``python -m imp_ros.sim.trial [--seeds A-B] [NAME ...]``
+after the probe" has one contact episode. The free-motion space before and after (the summary's
+``free_space`` entry: the table area the tool can reach, from the true poses) and its growth [%]
+come with the verdict. ``python -m imp_ros.sim.trial [--seeds A-B] [NAME ...]``
 prints the verdicts of shipped or random scenarios.
 """
 
@@ -22,9 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from imp_ros import paths
 from imp_ros.core.planning.belief import ObjectBelief
-from imp_ros.core.scenario import Scenario
-from imp_ros.evaluation.summary import CONTACT_THRESHOLD, MATCH_TOLERANCE, ContactEpisode, contact_episodes
+from imp_ros.core.robot_config import RobotConfig, load_robot_config
+from imp_ros.core.scenario import Scenario, load_scenario
+from imp_ros.core.scenario_generation import random_scenario, solvable
+from imp_ros.evaluation.summary import (CONTACT_THRESHOLD, MATCH_TOLERANCE, ContactEpisode, contact_episodes,
+                                        free_space_entry)
 from imp_ros.sim.closed_loop import LoopParams, LoopTrace, run_closed_loop
 
 MAX_FORCE = 30.0  # N, no contact force above it
@@ -77,12 +83,13 @@ class ObjectVerdict:
 
 @dataclass(frozen=True)
 class TrialVerdict:
-    """A trial's objects, targets' reach times [s] (NaN: not) and end time [s]."""
+    """A trial's objects, targets' reach times [s] (NaN: not), end time [s] and free space (summary.json's entry)."""
 
     scenario: str
     objects: tuple[ObjectVerdict, ...]
     reached_times: tuple[float, ...]
     duration: float
+    free_space: dict[str, float | None]
 
     @property
     def reached(self) -> bool:
@@ -113,8 +120,10 @@ def estimated_class(centre: np.ndarray, radius: float, beliefs: list[ObjectBelie
     return beliefs[nearest].label if distance[nearest] <= MATCH_TOLERANCE else "unknown"
 
 
-def judge(scenario: Scenario, trace: LoopTrace) -> TrialVerdict:
-    """The verdict of one closed-loop run of ``scenario``."""
+def judge(scenario: Scenario, trace: LoopTrace, robot: RobotConfig | None = None) -> TrialVerdict:
+    """The verdict of one closed-loop run of ``scenario`` (the robot's home, tool and reach: ``robot``,
+    config/robot.yaml by default)."""
+    robot = load_robot_config() if robot is None else robot
     verdicts = []
     for k, obj in enumerate(scenario.objects):
         start, end = trace.object_positions[0, k], trace.object_positions[-1, k]
@@ -122,7 +131,9 @@ def judge(scenario: Scenario, trace: LoopTrace) -> TrialVerdict:
         episodes = contact_episodes(trace.times, force, obj.name)
         label = estimated_class(end, obj.radius, trace.beliefs, trace.contact_objects[force > CONTACT_THRESHOLD])
         verdicts.append(ObjectVerdict(obj.name, obj.kind, label, float(np.linalg.norm(end - start)), tuple(episodes)))
-    return TrialVerdict(scenario.name, tuple(verdicts), trace.reached_times, float(trace.times[-1]))
+    final = {obj.name: tuple(float(v) for v in trace.object_positions[-1, k]) for k, obj in enumerate(scenario.objects)}
+    free = free_space_entry(scenario, final, robot, tuple(robot.home_xy), tuple(float(v) for v in trace.tool[-1]))
+    return TrialVerdict(scenario.name, tuple(verdicts), trace.reached_times, float(trace.times[-1]), free)
 
 
 def run_trial(scenario: Scenario, params: LoopParams = LoopParams(), time_limit: float | None = None,
@@ -133,8 +144,9 @@ def run_trial(scenario: Scenario, params: LoopParams = LoopParams(), time_limit:
 
 def describe(verdict: TrialVerdict) -> str:
     """One line per trial, then one per touched object."""
-    head = (f"{verdict.scenario}: {'PASS' if verdict.passed else 'FAIL'} in {verdict.duration:.1f} s"
-            + "".join(f"; {f}" for f in verdict.failures()))
+    growth = verdict.free_space["growth_percent"]
+    head = (f"{verdict.scenario}: {'PASS' if verdict.passed else 'FAIL'} in {verdict.duration:.1f} s, free space "
+            + ("?" if growth is None else f"{growth:+.1f} %") + "".join(f"; {f}" for f in verdict.failures()))
     rows = [f"  {o.name:14s} {o.kind:8s} → {o.estimated_class:10s} touches {len(o.episodes)} first "
             f"{o.first_touch:5.2f} N max {o.max_force:5.1f} N moved {o.displacement * 100:5.1f} cm"
             for o in verdict.objects if o.touched]
@@ -143,11 +155,6 @@ def describe(verdict: TrialVerdict) -> str:
 
 def main() -> None:
     """Judge shipped scenarios (by name) and random layouts (``--seeds``) that have a solution."""
-    from imp_ros import paths
-    from imp_ros.core.robot_config import load_robot_config
-    from imp_ros.core.scenario import load_scenario
-    from imp_ros.core.scenario_generation import random_scenario, solvable
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="shipped scenarios (config/scenarios)")
     parser.add_argument("--seeds", default="", help="random layouts A-B (inclusive)")

@@ -1,0 +1,80 @@
+"""The perception–motion loop in-process (imp_ros/sim/closed_loop.py) on the shipped clutter scenarios,
+judged by the issue's properties (imp_ros/sim/trial.py); and the judge itself on made-up traces."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from imp_ros import paths
+from imp_ros.core.planning.belief import ObjectBelief
+from imp_ros.core.robot_config import load_robot_config
+from imp_ros.core.scenario import load_scenario
+from imp_ros.sim.closed_loop import LoopTrace
+from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, judge, run_trial
+
+ROBOT = load_robot_config()
+
+
+def shipped(name: str):
+    return load_scenario(paths.scenario_path(name), ROBOT.reach)
+
+
+def trace(scenario, forces: np.ndarray, ends: np.ndarray, labels: list[str], contact_ids: np.ndarray,
+          reached: float = 5.0) -> LoopTrace:
+    """A made-up run of ``scenario``: per-tick forces (N, k), final positions (k, 2), final beliefs' labels."""
+    n, k = forces.shape
+    starts = np.array([[o.x, o.y] for o in scenario.objects])
+    positions = np.repeat(starts[None], n, axis=0)
+    positions[-1] = ends
+    beliefs = [ObjectBelief(i + 1, ends[i], o.radius, labels[i]) for i, o in enumerate(scenario.objects)]
+    return LoopTrace(times=np.arange(n) * 0.01, tool=np.tile(ROBOT.home_xy, (n, 1)), speed=np.zeros(n),
+                     intents=["approach"] * n, contact_objects=contact_ids, skin_force=np.zeros(n),
+                     object_names=tuple(o.name for o in scenario.objects), object_positions=positions,
+                     object_forces=forces, beliefs=beliefs, reached_times=(reached,))
+
+
+def test_the_judge_names_each_broken_property():
+    scenario = shipped("wall_with_gap")  # column_left, door, column_right
+    forces = np.zeros((100, 3))
+    forces[10:20, 0] = [INITIAL_FORCE + 0.5] + [1.0] * 9  # a hard first touch of a fixed column
+    forces[60:70, 0] = 1.0  # and a second touch of it
+    forces[30:50, 1] = MAX_FORCE + 1.0  # the door pushed too hard
+    ends = np.array([[o.x, o.y] for o in scenario.objects])
+    ends[1, 0] += 0.05
+    ids = np.where(forces[:, 1] > 0.2, 2, np.where(forces[:, 0] > 0.2, 1, -1))
+    verdict = judge(scenario, trace(scenario, forces, ends, ["movable", "fixed", "fixed"], ids, math.nan))
+    failures = verdict.failures()
+    assert "target not reached" in failures
+    assert any("column_left: first touch" in f for f in failures)
+    assert any("column_left: fixed, touched 2 times" in f for f in failures)
+    assert any("column_left: fixed read as movable" in f for f in failures)
+    assert any("door: movable read as fixed" in f for f in failures)
+    assert any(f.startswith("door: 31") for f in failures)
+    assert not any("column_right" in f for f in failures), "never touched: not judged"
+    assert verdict.objects[1].displacement == pytest.approx(0.05)
+
+
+def test_a_clean_run_passes_and_its_free_space_grows_when_the_door_is_pushed_away():
+    scenario = shipped("wall_with_gap")
+    forces = np.zeros((100, 3))
+    forces[10:40, 1] = np.r_[np.full(6, 0.8), np.full(24, 5.0)]  # a gentle touch, then the push
+    ends = np.array([[o.x, o.y] for o in scenario.objects])
+    ends[1] = [0.75, -0.15]  # the door pushed out of the wall
+    ids = np.where(forces[:, 1] > 0.2, 2, -1)
+    verdict = judge(scenario, trace(scenario, forces, ends, ["unknown", "movable", "unknown"], ids))
+    assert verdict.passed, verdict.failures()
+    assert verdict.free_space["growth_percent"] > 0.0
+
+
+@pytest.mark.parametrize("name", ["movable_on_line", "fixed_on_line", "elastic_on_line", "wall_with_gap", "cabinet"])
+def test_every_shipped_clutter_scenario_is_solved_by_touch_in_process(name):
+    verdict = run_trial(shipped(name))
+    assert verdict.passed, verdict.failures()
+    touched = [o for o in verdict.objects if o.touched]
+    assert touched, "an object is on the way"
+    assert all(o.displacement > 0.01 for o in touched if o.kind == "movable")
+    if name == "cabinet":
+        assert verdict.free_space["growth_percent"] > 0.0, verdict.free_space
