@@ -62,7 +62,7 @@ def test_a_clean_run_passes_and_its_free_space_grows_when_the_door_is_pushed_awa
     forces = np.zeros((100, 3))
     forces[10:40, 1] = np.r_[np.full(6, 0.8), np.full(24, 5.0)]  # a gentle touch, then the push
     ends = np.array([[o.x, o.y] for o in scenario.objects])
-    ends[1] = [0.75, -0.15]  # the door pushed out of the wall
+    ends[1] = [1.0, 0.35]  # the door pushed far out of the way
     ids = np.where(forces[:, 1] > 0.2, 2, -1)
     verdict = judge(scenario, trace(scenario, forces, ends, ["unknown", "movable", "unknown"], ids))
     assert verdict.passed, verdict.failures()
