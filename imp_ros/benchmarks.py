@@ -11,6 +11,9 @@
              classification; ~3 min)
     graph    the running graph in real time: planner period jitter p99 (target < 1.5 ms), fake-hardware
              overruns and sim/wall ratio, recorder completeness
+    latency  the running graph in real time with a contact (fixed_on_line, movable_on_line): end-to-end
+             reaction latency, skin sensing → the controller's command computed from it, median and p99
+             (target p99 ≤ 10 ms), by segment
 """
 
 from __future__ import annotations
@@ -215,11 +218,61 @@ def bench_graph(scenario: str = "default") -> None:
     print(f"graph: /joint_states in the bag at {rate:.1f} Hz ({len(stamps)} messages over {stamps[-1] - stamps[0]:.1f} s)")
 
 
+def _diagnostics_history(bag: Path) -> dict[str, list[dict[str, str]]]:
+    """Each node's /diagnostics values in the bag, in order, by status name."""
+    from imp_ros.bag.reader import read_topic
+
+    history: dict[str, list[dict[str, str]]] = {}
+    for _, msg in read_topic(bag, "/diagnostics"):
+        for status in msg.status:
+            history.setdefault(status.name.split(":")[0], []).append({kv.key: kv.value for kv in status.values})
+    return history
+
+
+def bench_latency(scenarios: tuple[str, ...] = ("fixed_on_line", "movable_on_line", "elastic_on_line"),
+                  skin_period: float = 0.005, timeout: float = 45.0) -> None:
+    """End-to-end reaction latency in the real-time graph (not lock-step): the controller's own reading
+    (imp_ros/core/control/reaction_latency.py) over every planner tick with a contact, its segments, and
+    the same corrected for its two known errors: d_min, the least joint-state delay its clock mapping
+    leaves out (its offset against the fake hardware's pacing epoch), and the bridge's stamp error (a
+    contact's stamp against its true sensing instant, a multiple of ``skin_period`` [s] in sim time).
+    Each run ends when its targets are reached or after ``timeout`` [s] of wall time."""
+    from imp_ros.bag.reader import read_topic
+
+    for scenario in scenarios:
+        with tempfile.TemporaryDirectory() as folder:
+            run = Path(folder) / "run"
+            result = subprocess.run([sys.executable, str(repo_root() / "bringup" / "bringup.py"), "--scenario", scenario,
+                                     "--record", str(run), "--no-plot", "--timeout", str(timeout)], check=False,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            history = _diagnostics_history(run / "bag")
+            stamps = np.array([m.contact_stamp.sec + m.contact_stamp.nanosec * 1e-9
+                               for _, m in read_topic(run / "bag", "/planner/intent")])
+        stamps = stamps[stamps > 0.0]
+        stamp_error_ms = float(np.median(stamps - np.round(stamps / skin_period) * skin_period)) * 1e3
+        controller = next((v for v in reversed(history.get("controller", [])) if "latency_count" in v), {})
+        hardware = history.get("fake_hardware", [{}])[-1]
+        d_min_ms = (float(controller.get("clock_offset", "nan")) - float(hardware.get("wall_epoch", "nan"))) * 1e3
+        bias_ms = d_min_ms + stamp_error_ms
+        steady = _steady_counts(history.get("fake_hardware", []), ("overruns", "brake_cycles"))
+        median, p99 = float(controller.get("latency_median_ms", "nan")), float(controller.get("latency_p99_ms", "nan"))
+        print(f"latency: {scenario} (exit {result.returncode}): skin sensed -> command, median {median:.2f} ms, "
+              f"p99 {p99:.2f} ms, {controller.get('latency_count')} reactions ({stamps.size} planner ticks with a "
+              f"contact in the bag); left out: d_min {d_min_ms:.3f} ms (clock mapping), contact stamp error median "
+              f"{stamp_error_ms:.3f} ms; corrected median {median + bias_ms:.2f} ms, p99 {p99 + bias_ms:.2f} ms")
+        segments = ", ".join(f"{name} {controller.get(f'latency_{name}_median_ms')} / "
+                             f"{controller.get(f'latency_{name}_p99_ms')}"
+                             for name in ("sensed_to_tick", "tick_to_state", "state_to_command"))
+        print(f"latency: {scenario}: segments median / p99 [ms]: {segments}; fake hardware from 2 s to the "
+              f"shutdown: overruns {steady['overruns']}, brake cycles {steady['brake_cycles']} (whole run: "
+              f"{hardware.get('overruns')}, {hardware.get('brake_cycles')})")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the chosen benchmarks."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parts = (("sim", bench_sim), ("compute", bench_compute), ("skin", bench_skin),
-             ("understanding", bench_understanding), ("graph", bench_graph))
+             ("understanding", bench_understanding), ("graph", bench_graph), ("latency", bench_latency))
     parser.add_argument("--only", default=",".join(name for name, _ in parts),
                         help=f"comma-separated subset of {','.join(name for name, _ in parts)}")
     chosen = parser.parse_args(argv).only.split(",")

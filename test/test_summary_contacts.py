@@ -214,7 +214,8 @@ def write_bag(bag: Path, config: RobotConfig, with_intent: bool, with_truth: boo
                 writer.write(intent, stamp, cdr(types["imp_msgs/msg/MotionIntent"](
                     header=header(stamp), intent=1 if 1.0 <= t < 2.0 else 0, object_id=3 if 1.0 <= t < 3.0 else -1,
                     object_class="unknown", confidence=math.nan, contact_force=force[0],
-                    planned_state=np.array([0.6, 0.3]), local_target=np.array([0.6, 0.3]), force=np.zeros(2)),
+                    planned_state=np.array([0.6, 0.3]), local_target=np.array([0.6, 0.3]), force=np.zeros(2),
+                    contact_stamp=header(0).stamp),
                     "imp_msgs/msg/MotionIntent"))
             if i % 20 == 0 and t >= 0.5:
                 ids, xs, ys, rs = [3, 9], [m1_x + 0.003, 0.3], [0.0, 0.3], [0.051, 0.05]
@@ -286,7 +287,8 @@ def test_a_bag_with_only_the_intent_gives_an_empty_summary_and_a_plot(tmp_path: 
         for i in range(10):
             writer.write(intent, i * 10**7, STORE.serialize_cdr(STORE.types["imp_msgs/msg/MotionIntent"](
                 header=header(i * 10**7), intent=i % 2, object_id=-1, object_class="", confidence=math.nan,
-                contact_force=0.0, planned_state=np.zeros(2), local_target=np.zeros(2), force=np.zeros(2)),
+                contact_force=0.0, planned_state=np.zeros(2), local_target=np.zeros(2), force=np.zeros(2),
+                contact_stamp=header(0).stamp),
                 "imp_msgs/msg/MotionIntent"))
     scenario = scenario_of(config, THREE)
     trace = trace_from_bag(bag, robot)

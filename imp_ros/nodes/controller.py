@@ -8,6 +8,13 @@ clock of its own (no /clock, use_sim_time false): it runs on the joint states' s
 in simulation as on hardware, and stamps its /diagnostics with the latest one. With
 ``lockstep`` it waits, at each planner tick, for the planner's command computed from that same
 state (so that a lock-step run is deterministic), unless the planner has gone silent.
+
+In real time (not ``lockstep``) it measures the end-to-end reaction latency, from the sensing
+instant of a skin contact to the first command computed from the planner tick that used it
+(imp_ros/core/control/reaction_latency.py, where the clocks and the reading's error are written):
+/planner/intent gives each tick's contact stamp (``contact_stamp``, keyed by the tick's header
+stamp, the same as its /planner/force), and the joint states' receipt times map robot time onto the
+monotonic clock. /diagnostics carries its median, p99, count and segments (``latency_*``).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped, WrenchStamped
+from imp_msgs.msg import MotionIntent
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -26,6 +34,7 @@ from imp_ros.core.control.admittance import AdmittanceGains
 from imp_ros.core.control.controller import CONTROL_MODES, ControllerParams, LowLevelController
 from imp_ros.core.control.impedance import ImpedanceGains
 from imp_ros.core.control.inverse_kinematics import home_joint_positions
+from imp_ros.core.control.reaction_latency import ClockOffset, ReactionLatency
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
@@ -77,6 +86,12 @@ class ControllerNode(Node):
             self.create_subscription(WrenchStamped, "/planner/force", self.on_force, 10)
         else:
             self.create_subscription(TwistStamped, "/planner/delta_v", self.on_delta_v, 10)
+        self.measure_latency = not p["lockstep"]  # in lock-step, sim time is not paced to the wall clock
+        if self.measure_latency:
+            self.create_subscription(MotionIntent, "/planner/intent", self.on_intent, 10)
+        self.clock_offset = ClockOffset()
+        self.latency = ReactionLatency()
+        self.command_tick = -math.inf  # s, header stamp of the planner tick of the F* / Δv in use
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self.check_pending, clock=steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
@@ -101,15 +116,21 @@ class ControllerNode(Node):
         """F* from the planner (x, y used)."""
         stamp = min(to_seconds(msg.header.stamp), self.last_state_stamp)
         force = np.array([msg.wrench.force.x, msg.wrench.force.y])
-        self.controller.set_planar_force(force, stamp)
+        if self.controller.set_planar_force(force, stamp):
+            self.command_tick = to_seconds(msg.header.stamp)
         self._planner_command(stamp)
 
     def on_delta_v(self, msg: TwistStamped) -> None:
         """Δv from the planner (x, y used)."""
         stamp = min(to_seconds(msg.header.stamp), self.last_state_stamp)
         delta_v = np.array([msg.twist.linear.x, msg.twist.linear.y])
-        self.controller.set_delta_v(delta_v, stamp)
+        if self.controller.set_delta_v(delta_v, stamp):
+            self.command_tick = to_seconds(msg.header.stamp)
         self._planner_command(stamp)
+
+    def on_intent(self, msg: MotionIntent) -> None:
+        """The sensing stamp of the contact behind a planner tick's command (reaction latency only)."""
+        self.latency.on_tick(to_seconds(msg.header.stamp), to_seconds(msg.contact_stamp))
 
     # --- control cycle ------------------------------------------------------------------------
     def _is_planner_tick(self, stamp: float) -> bool:
@@ -119,6 +140,8 @@ class ControllerNode(Node):
     def on_state(self, msg: JointState) -> None:
         """One joint state: compute now, or (lock-step, planner tick) wait for the planner's command."""
         stamp = to_seconds(msg.header.stamp)
+        if self.measure_latency:
+            self.clock_offset.update(stamp, time.monotonic())
         if stamp <= self.last_state_stamp:
             if stamp == self.last_state_stamp and self.last_command is not None and self.pending is None:
                 self.command_pub.publish(self.last_command)  # the state was re-sent: our answer was lost
@@ -157,6 +180,9 @@ class ControllerNode(Node):
             return
         with self.timer:
             command = self.controller.compute(q, v, to_seconds(msg.header.stamp))
+        if self.measure_latency and not command.holding:
+            self.latency.on_command(self.command_tick, to_seconds(msg.header.stamp),
+                                    self.clock_offset.to_robot_time(time.monotonic()))
         out = JointState(name=self.joint_names)
         out.header.stamp = msg.header.stamp
         if command.effort is not None:
@@ -180,6 +206,8 @@ class ControllerNode(Node):
             "bad_joint_states": self.bad_states,
             **self.timer.summary(),
         }
+        if self.measure_latency:
+            values.update(self.latency.summary(), clock_offset=round(self.clock_offset.offset, 6))
         self.diag_pub.publish(diagnostics(to_time_msg(max(self.last_state_stamp, 0.0)), "controller", level, message, values))
 
 

@@ -158,6 +158,7 @@ class FakeHardware(Node):
                              "brake_cycles": self.brake_cycles, "startup_brake_cycles": self.startup_brake_cycles,
                              "realtime": self.p["realtime"],
                              "overruns": self.overruns, "wall_time": round(time.monotonic() - self.wall_start, 3),
+                             "wall_epoch": round(self.wall_start, 6),  # monotonic [s] of sim time 0 (real time)
                              **self.skin_diagnostics()})
             )
 

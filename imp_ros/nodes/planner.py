@@ -12,7 +12,9 @@ The environment (core: ``planning.belief``): the newest /understanding/objects a
 /understanding/contact_models make the objects the planner knows; the newest /skin/contacts (the
 pressed taxels, stamped when sensed) the contact, if sensed within ``contact_timeout`` of the
 tick's state. Each tick's decision goes on /planner/intent (imp_msgs/MotionIntent): intent, the
-object in contact with its class and σ, x*, g* and F*.
+object in contact with its class and σ, x*, g* and F*, and the sensing stamp of the contact F* was
+computed from (``contact_stamp``, zero without one: the controller measures the reaction latency
+with it, imp_ros/core/control/reaction_latency.py).
 """
 
 from __future__ import annotations
@@ -123,6 +125,7 @@ class PlannerNode(Node):
         self.bad_states = 0
         self.last_active = -1
         self.last_state_stamp = -math.inf  # s, robot time of the newest joint state
+        self.contact_stamp = 0.0  # s, sensing stamp of the contact of the latest contact_at (0: none)
 
     def on_state(self, msg: JointState) -> None:
         """Tick on the first state at or past the next period boundary."""
@@ -167,11 +170,16 @@ class PlannerNode(Node):
 
     def contact_at(self, stamp: float) -> Contact | None:
         """The skin's contact for a tick on the state of ``stamp`` [s]: the newest pressed taxels if sensed
-        within ``contact_timeout`` before it (or after), else None."""
+        within ``contact_timeout`` before it (or after), else None. Keeps its sensing stamp [s] in
+        ``contact_stamp`` (0 for None), for the tick's /planner/intent."""
+        self.contact_stamp = 0.0
         reading = None if self.contacts is None else from_msg(self.contacts, self.robot.joint_names)
         if reading is None or stamp - reading.stamp > self.p["contact_timeout"]:
             return None
-        return reading_contact(reading, self.objects, self.p["assign_distance"], self.p["contact_force"])
+        contact = reading_contact(reading, self.objects, self.p["assign_distance"], self.p["contact_force"])
+        if contact is not None:
+            self.contact_stamp = reading.stamp
+        return contact
 
     def publish(self, out: PlannerOutput, state: JointState, height: float) -> None:
         """F*, Δv, x* and (periodically or on progress) the status, all stamped with the state's stamp."""
@@ -197,7 +205,7 @@ class PlannerNode(Node):
                               planned_state=[float(v) for v in out.planned_position],
                               local_target=[float(v) for v in (out.local_target if out.local_target is not None
                                                                else out.planned_position)],
-                              force=[float(v) for v in out.force])
+                              force=[float(v) for v in out.force], contact_stamp=to_time_msg(self.contact_stamp))
         intent.header = wrench.header
         self.intent_pub.publish(intent)
         if self.tick_count % self.ticks_per_status == 0 or out.active_target != self.last_active:

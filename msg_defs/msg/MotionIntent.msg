@@ -15,3 +15,5 @@ float64 contact_force              # N, the skin's contact force on it (0: no co
 float64[2] planned_state           # m, x* in the table plane: g* when approaching, k* when perceiving
 float64[2] local_target            # m, g*: the target mapped into the local energy domain (eqs. 29-30)
 float64[2] force                   # N, F* of this tick (also on /planner/force)
+builtin_interfaces/Time contact_stamp  # when the skin contact this tick's F* was computed from was sensed (its
+                                   # /skin/contacts stamp, robot time); zero: no contact
