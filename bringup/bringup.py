@@ -84,12 +84,7 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
     skin_port = free_udp_port()
     run = {
         "fake_hardware": {"scenario": scenario.source, "realtime": not args.fast, "gui": args.gui,
-                          "skin_port": skin_port,
-                          # lock-step: sim time and wall time part, and the bridge's arrival estimate
-                          # needs the clock of every state; in real time 100 Hz saves CPU
-                          # and it runs at most 0.6× real time, so that the understanding node and the
-                          # recorder, outside the loop, keep up with it on 2 cores
-                          **({"clock_rate": 2000.0, "lockstep_speed_limit": 0.6} if args.fast else {})},
+                          "skin_port": skin_port},
         "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast},
         "planner": {"scenario": scenario.source},
         "understanding": {"table_height": scenario.table.height},
@@ -109,6 +104,47 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
     run["fake_hardware"]["wait_for_subscribers"] = sum(s.joint_states for s in specs if s.name != "fake_hardware")
     for spec in specs:
         spec.overrides.update(run.get(spec.name, {}))
+    if args.fast:
+        lockstep_overrides(specs)
+
+
+def param_value(spec: NodeSpec, name: str, default: object) -> object:
+    """A parameter of ``spec`` as the node will see it: its override, else its last param file's value."""
+    if name in spec.overrides:
+        return spec.overrides[name]
+    value = default
+    for file in spec.param_files:
+        value = ((yaml.safe_load(Path(file).read_text()) or {}).get(spec.name, {}).get("ros__parameters", {})
+                 .get(name, value))
+    return value
+
+
+def lockstep_overrides(specs: list[NodeSpec]) -> None:
+    """``--fast``: every node outside the loop fake hardware → controller → planner runs on sim time
+    too (imp_ros/core/lockstep.py): the driver bridge stamps frames with their sensing instants, the
+    understanding publishes on its readings' stamps, and the planner waits at each tick for the skin
+    contacts and understanding outputs that its state's sim time calls for. Told here, from the
+    nodes' own parameters, the frame period and the understanding's period (the speed limit and the
+    /clock of every state that lock-step once needed are gone: nothing depends on the wall clock)."""
+    by_name = {s.name: s for s in specs}
+    hardware, understanding = by_name.get("fake_hardware"), by_name.get("understanding")
+    skin = hardware is not None and str(param_value(hardware, "skin", True)).lower() not in ("false", "0")
+    frame_period = 1.0 / float(param_value(hardware, "skin_rate", 200.0)) if skin else 0.0
+    understanding_period = 1.0 / float(param_value(understanding, "publish_rate", 10.0)) if understanding else 0.0
+    # the waits' wall-time limits, each below the one waiting on it: a frame for its joint state (bridge),
+    # a tick for its inputs (planner), the command for the tick (controller); long, so that a loaded
+    # machine (the first messages of a run are the slowest) never reaches them, short enough for a dead node
+    extra = {"driver_bridge": {"lockstep_frame_period": frame_period, "lockstep_timeout": 1.0},
+             "understanding": {"lockstep": True},
+             "controller": {"lockstep_timeout": 3.0},
+             "planner": {"lockstep": True, "lockstep_timeout": 2.0,
+                         "lockstep_frame_period": frame_period if "driver_bridge" in by_name else 0.0,
+                         # 0: no understanding node, nothing to wait for
+                         "lockstep_understanding_period": understanding_period if understanding else 0.0}}
+    for name, values in extra.items():
+        if name in by_name:
+            for key, value in values.items():
+                by_name[name].overrides.setdefault(key, value)  # a --param of the user's wins
 
 
 def node_environment() -> dict[str, str]:

@@ -13,7 +13,8 @@ nodes:
     module: imp_ros.nodes.recorder
     params: [config/recorder.yaml]
     nice: 5
-    lockstep_realtime_priority: 12  # lock-step: the loop answers as fast as it can and would starve it
+    lockstep_realtime_priority: 12  # lock-step: the loop answers as fast as it can and would starve it (the bag, not
+                                    # the run, would miss messages)
   - name: controller
     module: imp_ros.nodes.controller
     params: [config/controller.yaml]
@@ -30,7 +31,8 @@ nodes:
     module: imp_ros.nodes.understanding
     params: [config/understanding.yaml]
     nice: 10
-    lockstep_realtime_priority: 11  # lock-step: the loop would starve it, and the planner waits on its objects
+    lockstep_realtime_priority: 11  # lock-step: the planner waits for its outputs; this keeps the wait short (a run's
+                                    # result does not depend on it: imp_ros/core/lockstep.py)
     joint_states: false           # it takes each reading's joint state from the driver bridge
   - name: fake_hardware
     module: imp_ros.nodes.fake_hardware

@@ -17,3 +17,6 @@ driver_bridge:
     max_clock_age: 0.004        # s, sim time only: frames arriving when the newest joint state is older
                                 # are stamped but not used for the clock alignment
     tare_window: 0.5            # s of recent frames the ~/tare service averages
+    lockstep_frame_period: 0.0  # s, lock-step with the fake hardware (the bringup's --fast: 1 / skin_rate):
+                                # frame s is stamped at its sensing instant (s + 1) x this; 0: off
+    lockstep_timeout: 0.3       # s wall, a lock-step frame waits this long for the joint state at its instant

@@ -6,7 +6,7 @@ fake_hardware:
     state_rate: 500.0           # Hz, /joint_states and /clock; divides physics_rate
     realtime: true              # pace to the wall clock; false: lock-step, as fast as the graph goes
     lockstep_timeout: 0.5       # s wall, re-publish the state if no command answers it
-    lockstep_speed_limit: 0.0   # lock-step: at most this × real time (0: none; the bringup's --fast sets 0.6)
+    lockstep_speed_limit: 0.0   # lock-step: at most this × real time (0: none; correctness does not need it, see docs/BENCHMARKS.md)
     command_timeout: 0.05       # s sim, brakes engage without a fresh command
     clock_rate: 100.0           # Hz, /clock (divides state_rate)
     ground_truth_rate: 100.0    # Hz, /ground_truth/objects

@@ -31,3 +31,9 @@ planner:
     probe_max_time: 8.0         # s, still unknown after this: inoperable
     assign_distance: 0.02       # m
     contact_timeout: 0.05       # s
+    # Lock-step (the bringup's --fast sets lockstep and the two periods; imp_ros/core/lockstep.py)
+    lockstep: false             # each tick waits for the skin contacts and understanding outputs its sim time calls for
+    lockstep_frame_period: 0.005  # s, skin frames are sensed every 1 / skin_rate (0: no skin)
+    lockstep_understanding_period: 0.1  # s, 1 / the understanding's publish_rate (0: no understanding node)
+    lockstep_understanding_lag: 0.01    # s, a tick on state t takes the understanding's output of the period of t - lag
+    lockstep_timeout: 0.3       # s wall, then the tick goes on without what is missing (controller waits 0.5 s)

@@ -9,3 +9,4 @@ understanding:
     confidence_threshold: 0.8   # σ an object's model needs before it is classified
     publish_rate: 10.0          # Hz, /understanding/objects, /contact_models, /markers
     object_period: 0.05         # s of surface points the tracker takes at a time (in its own thread)
+    lockstep: false             # lock-step (the bringup's --fast): one thread, published on the readings' stamps

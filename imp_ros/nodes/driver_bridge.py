@@ -15,6 +15,21 @@ the clock estimate, latency median/p99 (from the reader's wake-up after select()
 done: the time in the kernel and waiting for the GIL before it are not seen); WARN when stale or
 when errors were counted in the last second, ERROR if the reader thread has ended.
 
+Lock-step (``lockstep_frame_period`` > 0, set by the bringup's ``--fast`` to 1 / the fake hardware's
+skin_rate; UDP only): the fake hardware senses frame s at sim time (s + 1) T_f and sends it after
+the state at or past that instant (imp_ros/core/lockstep.py). Two things would otherwise depend on
+the machine's load: the arrival time the clock alignment is fed (the ROS clock when the frame
+happens to be read) and the joint state the taxels are placed with (held past the newest one when
+the frame is read before the state published ahead of it). So in lock-step the reader thread
+waits (at most ``lockstep_timeout`` s wall, then goes on and counts ``lockstep_timeouts``) until
+a joint state at or past the frame's instant has arrived, and gives the alignment that instant less
+a 50 µs guard as the arrival time (joint states are added without an arrival time, so the
+estimate is not advanced by the steady clock, and ``max_clock_age`` is off). Stamps and taxel
+positions are then functions of the frames and states alone. The stale timer is off in lock-step
+(a pause of the wall clock says nothing about the device then), and /skin/taxels keeps
+``LOCKSTEP_DEPTH`` messages for a slow subscriber (the understanding runs up to the planner's lag
+plus one of its periods behind).
+
 Service ``~/tare`` (std_srvs/Trigger) re-zeroes the force offsets from the last ``tare_window`` s of
 frames (in memory, not in the file), or answers failure with the refusal's reason and taxel ids.
 Arrival times come from the node clock, or the newest joint state when it is later (under sim time,
@@ -27,6 +42,7 @@ from __future__ import annotations
 
 import math
 import select
+import struct
 import threading
 import time
 from pathlib import Path
@@ -40,9 +56,11 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.lockstep import frame_arrival, frame_instant
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.skin.calibration import CalibrationError, TareRefused, default_calibration_path, load_calibration
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
+from imp_ros.core.skin.protocol import START
 from imp_ros.core.skin.taxel_kinematics import KinematicsError
 from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
 from imp_ros.drivers.tacsuit_transport import SerialTransport, Transport, TransportError, UdpTransport
@@ -66,10 +84,16 @@ PARAMS = [
     Param("max_clock_age", 0.004, "sim time only: a frame is not used for the clock alignment when the newest "
           "joint state arrived longer ago [s, steady time]", 0.0005, 1.0),
     Param("tare_window", 0.5, "frames of this last span the tare averages [s, steady time]", 0.05, 10.0),
+    Param("lockstep_frame_period", 0.0, "lock-step with the fake hardware: it senses frame s at (s + 1) times "
+          "this [s of sim time] (0: off, real time)", 0.0, 1.0),
+    Param("lockstep_timeout", 0.3, "lock-step: wall time [s] a frame waits for the joint state at its instant",
+          0.01, 10.0),
 ]
 READ_TIMEOUT = 0.1  # s, longest select() wait: bounds the reader's reaction to close()
 REOPEN_PERIOD = 1.0  # s between attempts to reopen a transport that failed
 STALE_PERIOD = 0.1  # s, the stale timer (10 Hz)
+LOCKSTEP_DEPTH = 200  # lock-step: /skin/taxels and /joint_states queue depth (1 s of frames)
+_SEQUENCE = struct.Struct("<I")  # the frame header's sequence number, at byte 4 (docs/tacsuit_protocol.md)
 
 
 def _config_file(value: str, default: Path) -> Path:
@@ -83,15 +107,23 @@ class DriverBridgeNode(Node):
         super().__init__("driver_bridge")
         p = declare_parameters(self, PARAMS)
         self.p = p
+        self.lockstep = p["lockstep_frame_period"] > 0.0
+        if self.lockstep and p["transport"] != "udp":
+            raise ParameterError("parameter 'lockstep_frame_period': lock-step is with the fake hardware, over udp")
         self.stream = self._build_stream(p)
         self.transport = self._open_transport()
-        self.taxels_pub = self.create_publisher(TaxelArray, "/skin/taxels", 10)
+        depth = LOCKSTEP_DEPTH if self.lockstep else 10
+        self.taxels_pub = self.create_publisher(TaxelArray, "/skin/taxels", depth)
         self.contacts_pub = self.create_publisher(TaxelArray, "/skin/contacts", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/joint_states", self.on_joint_state, 10)
+        self.newest_joint_stamp = -math.inf  # lock-step: s, the newest joint state's stamp
+        self.joint_arrived = threading.Condition()
+        self.lockstep_timeouts = 0
+        self.create_subscription(JointState, "/joint_states", self.on_joint_state, depth)
         self.create_service(Trigger, "~/tare", self.on_tare)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(STALE_PERIOD, self.publish_stale, clock=steady)
+        if not self.lockstep:
+            self.create_timer(STALE_PERIOD, self.publish_stale, clock=steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
         self.transport_errors = 0
         self._stop = threading.Event()
@@ -113,7 +145,8 @@ class DriverBridgeNode(Node):
         params = StreamParams(stale_timeout=p["stale_timeout"], contact_force_threshold=p["contact_force_threshold"],
                               transport_latency=p["transport_latency"], max_extrapolation=p["max_extrapolation"],
                               tare_window=p["tare_window"],
-                              max_clock_age=p["max_clock_age"] if self._sim_time() else math.inf)
+                              max_clock_age=p["max_clock_age"] if self._sim_time() and not self.lockstep
+                              else math.inf)
         try:
             return TaxelStream(layout, calibration, RobotModel(load_robot_config().tool), params)
         except (CalibrationError, KinematicsError) as error:  # calibration of another layout, unknown link
@@ -162,6 +195,8 @@ class DriverBridgeNode(Node):
         """Readings of the received datagrams (udp) or stream chunks, published at once."""
         arrival, steady = self.get_clock().now().nanoseconds * 1e-9, time.monotonic()
         for chunk in chunks:
+            if self.lockstep:
+                arrival, steady = self._lockstep_arrival(chunk, arrival), time.monotonic()
             readings = ([self.stream.receive_datagram(chunk, arrival, steady)] if udp
                         else self.stream.receive_stream(chunk, arrival, steady))
             for reading in readings:
@@ -169,6 +204,22 @@ class DriverBridgeNode(Node):
                     self.taxels_pub.publish(to_msg(reading, self.stream.joint_names))
                     self.contacts_pub.publish(to_msg(reading.contacts(), self.stream.joint_names))
                     self.stream.record_latency(time.monotonic() - steady)
+
+    def _lockstep_arrival(self, datagram: bytes, clock: float) -> float:
+        """Lock-step: wait for the joint state at or past the frame's sensing instant; the arrival time
+        for the alignment (``frame_arrival``). A datagram without a frame header keeps ``clock`` (the
+        decoder counts it)."""
+        if len(datagram) < 8 or datagram[:2] != START:
+            return clock
+        sequence = _SEQUENCE.unpack_from(datagram, 4)[0]
+        instant = frame_instant(sequence, self.p["lockstep_frame_period"])
+        with self.joint_arrived:
+            if not self.joint_arrived.wait_for(lambda: self.newest_joint_stamp >= instant - 1e-7 or self._stop.is_set(),
+                                               timeout=self.p["lockstep_timeout"]):
+                self.lockstep_timeouts += 1
+                self.get_logger().warning(f"lock-step: no joint state at frame {sequence}'s instant {instant:.3f} s "
+                                          f"after {self.p['lockstep_timeout']} s: going on", throttle_duration_sec=5.0)
+        return frame_arrival(sequence, self.p["lockstep_frame_period"])
 
     def _transport_failed(self, error: Exception) -> None:
         """Count, log (throttled), close, and try to reopen the transport every REOPEN_PERIOD s."""
@@ -189,13 +240,23 @@ class DriverBridgeNode(Node):
     def close(self) -> None:
         """Stop and join the reader thread, then close the transport (run_node calls it at shutdown)."""
         self._stop.set()
+        with self.joint_arrived:
+            self.joint_arrived.notify_all()
         self._reader.join(timeout=2.0 + REOPEN_PERIOD)
         self.transport.close()
 
     # --- executor callbacks ---------------------------------------------------------------------------
     def on_joint_state(self, msg: JointState) -> None:
         """Joint positions for the spatial mapping, velocities for the readings (bad ones are counted by the stream)."""
-        self.stream.add_joint_state(to_seconds(msg.header.stamp), msg.name, msg.position, time.monotonic(), msg.velocity)
+        stamp = to_seconds(msg.header.stamp)
+        if not self.lockstep:
+            self.stream.add_joint_state(stamp, msg.name, msg.position, time.monotonic(), msg.velocity)
+            return
+        # lock-step: no arrival time (the alignment gets the frames' instants), and wake a waiting frame
+        if self.stream.add_joint_state(stamp, msg.name, msg.position, velocities=msg.velocity):
+            with self.joint_arrived:
+                self.newest_joint_stamp = max(self.newest_joint_stamp, stamp)
+                self.joint_arrived.notify_all()
 
     def publish_stale(self) -> None:
         """While stale: the last values, stale=True, status 0, and no contacts."""
@@ -221,7 +282,8 @@ class DriverBridgeNode(Node):
     def publish_diagnostics(self) -> None:
         """Stream health on /diagnostics."""
         health = self.stream.health(time.monotonic())
-        values = {**health.values, "transport": self._where(), "transport_errors": self.transport_errors}
+        values = {**health.values, "transport": self._where(), "transport_errors": self.transport_errors,
+                  **({"lockstep_timeouts": self.lockstep_timeouts} if self.lockstep else {})}
         if not self._reader.is_alive():
             level, message = DiagnosticStatus.ERROR, "reader thread ended (see the log)"
         elif health.stale:

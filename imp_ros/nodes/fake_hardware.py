@@ -9,7 +9,10 @@ Stands in for the TacSuit skin controller too: at ``skin_rate`` it senses the si
 (imp_ros.sim.skin) and sends the frames of the wire protocol (docs/tacsuit_protocol.md) over UDP
 to ``skin_host:skin_port``, stamped with the device's own clock, as the real controller would.
 Paced to the wall clock by default; with ``realtime: false`` it steps in lock-step: each state
-waits for the command that answers it, so a run never depends on the machine's load.
+waits for the command that answers it, so a run never depends on the machine's load. The nodes
+outside that loop rely on two facts of this node (imp_ros/core/lockstep.py): skin frame s (from 0)
+is sensed at sim time (s + 1) / skin_rate, and it is sent right after the first state at or past
+that instant. ``lockstep_speed_limit`` is not needed for that (the bringup no longer sets it).
 """
 
 from __future__ import annotations

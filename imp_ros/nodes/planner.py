@@ -15,6 +15,18 @@ tick's state. Each tick's decision goes on /planner/intent (imp_msgs/MotionInten
 object in contact with its class and σ, x*, g* and F*, and the sensing stamp of the contact F* was
 computed from (``contact_stamp``, zero without one: the controller measures the reaction latency
 with it, imp_ros/core/control/reaction_latency.py).
+
+Lock-step (``lockstep``, set by the bringup's ``--fast``): a tick must depend on sim time only
+(imp_ros/core/lockstep.py). The tick on the state of stamp t waits (the controller waits for it in
+turn) until it has the driver bridge's /skin/contacts of the newest frame sensed at or before t
+(frames every ``lockstep_frame_period``, all sent by the fake hardware before the state t) and the
+understanding's objects and contact models of the period of t − ``lockstep_understanding_lag``
+(the understanding publishes once per ``lockstep_understanding_period`` of reading time, after the
+first reading of the period), and ticks on exactly those. The messages are kept by frame and
+period index in small logs as they arrive, so a callback costs a dictionary insert; stale contacts
+are ignored. After ``lockstep_timeout`` s of wall time without them the tick goes on with what it
+has and the node logs what was missing (a dead input must not stop the run). In real time nothing
+waits: the newest of each is used, as they come.
 """
 
 from __future__ import annotations
@@ -33,6 +45,7 @@ from sensor_msgs.msg import JointState
 
 from imp_ros import paths
 from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.lockstep import InputLog, frame_of, frames_due, period_due, period_of
 from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading_contact
 from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams
@@ -74,7 +87,18 @@ PARAMS = [
     Param("assign_distance", 0.02, "a contact this close to an object's outline is on it [m]", 0.001, 0.2),
     Param("contact_timeout", 0.05, "a skin contact sensed longer ago than this before the state is old [s]",
           0.001, 1.0),
+    Param("lockstep", False, "lock-step: each tick waits for the skin contacts and understanding outputs its "
+          "state's sim time calls for (set with the fake hardware's realtime false)"),
+    Param("lockstep_frame_period", 0.005, "lock-step: a skin frame is sensed every this long [s] "
+          "(1 / the fake hardware's skin_rate; 0: no skin)", 0.0, 1.0),
+    Param("lockstep_understanding_period", 0.1, "lock-step: the understanding publishes once per this much "
+          "reading time [s] (1 / its publish_rate; 0: no understanding node)", 0.0, 10.0),
+    Param("lockstep_understanding_lag", 0.01, "lock-step: a tick on the state t takes the understanding's "
+          "output of the period of t − lag [s]", 0.0, 1.0),
+    Param("lockstep_timeout", 0.3, "lock-step: wall time [s] a tick waits for its inputs before it goes on "
+          "without them (below the controller's lockstep_timeout)", 0.01, 10.0),
 ]
+LOCKSTEP_CHECK = 0.05  # s of steady time between two checks of a waiting tick's timeout
 
 
 class PlannerNode(Node):
@@ -102,6 +126,7 @@ class PlannerNode(Node):
             scenario.target_tolerance,
         )
         self.p = p
+        self._setup_lockstep()
         self.tracks: list[tuple[int, np.ndarray, float]] = []
         self.models: dict[int, tuple[str, float, tuple[float, float, float]]] = {}
         self.objects: list[ObjectBelief] = []
@@ -139,6 +164,16 @@ class PlannerNode(Node):
             self.bad_states += 1
             return
         self.next_tick = (math.floor(stamp / self.period + 1e-6) + 1) * self.period
+        if self.lockstep:
+            if self.waiting is not None:  # a later tick's state: the controller stopped waiting for this one
+                self._tick_waiting("a later state came")
+            self.waiting = (msg, stamp, q, v, time.monotonic())
+            self._try_waiting()
+            return
+        self.tick_on(msg, stamp, q, v)
+
+    def tick_on(self, msg: JointState, stamp: float, q: np.ndarray, v: np.ndarray) -> None:
+        """One tick on the state ``msg`` (stamp [s], q [rad], q̇ [rad/s]) with the inputs held now."""
         self.tick_walls.append(time.monotonic())
         with self.timer:
             position, velocity = self.robot.tool_motion(q, v)
@@ -151,7 +186,12 @@ class PlannerNode(Node):
         if [len(msg.x), len(msg.y), len(msg.radius)] != [n] * 3 or not np.isfinite([*msg.x, *msg.y, *msg.radius]).all():
             self.bad_states += 1
             return
-        self.tracks = [(int(i), np.array([x, y]), float(r)) for i, x, y, r in zip(msg.ids, msg.x, msg.y, msg.radius)]
+        tracks = [(int(i), np.array([x, y]), float(r)) for i, x, y, r in zip(msg.ids, msg.x, msg.y, msg.radius)]
+        if self.lockstep:
+            self.object_log.add(self._understanding_index(msg), tracks)
+            self._try_waiting()
+            return
+        self.tracks = tracks
         self.objects = combine(self.tracks, self.models)
 
     def on_models(self, msg: ContactModels) -> None:
@@ -160,13 +200,86 @@ class PlannerNode(Node):
         if any(len(f) != len(msg.object_ids) for f in fields):
             self.bad_states += 1
             return
-        self.models = {int(i): (c, float(s), (float(k), float(d), float(f)))
-                       for i, k, d, f, s, c in zip(msg.object_ids, *fields)}
+        models = {int(i): (c, float(s), (float(k), float(d), float(f)))
+                  for i, k, d, f, s, c in zip(msg.object_ids, *fields)}
+        if self.lockstep:
+            self.model_log.add(self._understanding_index(msg), models)
+            self._try_waiting()
+            return
+        self.models = models
         self.objects = combine(self.tracks, self.models)
 
     def on_contacts(self, msg: TaxelArray) -> None:
-        """The newest pressed taxels."""
-        self.contacts = msg
+        """The newest pressed taxels (lock-step: kept by frame index; stale ones ignored)."""
+        if not self.lockstep:
+            self.contacts = msg
+            return
+        if msg.stale or self.p["lockstep_frame_period"] <= 0.0:
+            return
+        self.contact_log.add(frame_of(to_seconds(msg.header.stamp), self.p["lockstep_frame_period"]), msg)
+        self._try_waiting()
+
+    # --- lock-step ------------------------------------------------------------------------------
+    def _setup_lockstep(self) -> None:
+        """The logs of the inputs by index and the timeout check (lock-step only)."""
+        self.lockstep = bool(self.p["lockstep"])
+        self.waiting: tuple[JointState, float, np.ndarray, np.ndarray, float] | None = None  # + wall since
+        self.contact_log: InputLog[TaxelArray] = InputLog(16)
+        self.object_log: InputLog[list] = InputLog(8)
+        self.model_log: InputLog[dict] = InputLog(8)
+        self.applied_period: int | None = None  # the understanding period the beliefs are of
+        self.lockstep_timeouts = 0
+        if self.lockstep:
+            self.create_timer(LOCKSTEP_CHECK, self._check_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _understanding_index(self, msg: ObjectList | ContactModels) -> int:
+        period = self.p["lockstep_understanding_period"]
+        return period_of(to_seconds(msg.header.stamp), period) if period > 0.0 else -1
+
+    def _due(self, stamp: float) -> tuple[int, int]:
+        """The frame index and the understanding period a tick on the state of ``stamp`` [s] takes (frame
+        < 1, period < 0: none yet)."""
+        frame = frames_due(stamp, self.p["lockstep_frame_period"]) if self.p["lockstep_frame_period"] > 0.0 else 0
+        period = self.p["lockstep_understanding_period"]
+        return frame, (period_due(stamp - self.p["lockstep_understanding_lag"], period) if period > 0.0 else -1)
+
+    def _missing(self, stamp: float) -> list[str]:
+        """What the tick on ``stamp`` still waits for (empty: ready)."""
+        frame, period = self._due(stamp)
+        missing = []
+        if frame >= 1 and not self.contact_log.ready(frame):
+            missing.append(f"the skin contacts of frame {frame}")
+        if period >= 0 and not (self.object_log.ready(period) and self.model_log.ready(period)):
+            missing.append(f"the understanding of period {period}")
+        return missing
+
+    def _try_waiting(self) -> None:
+        """Tick the waiting state once its inputs are all in."""
+        if self.waiting is not None and not self._missing(self.waiting[1]):
+            self._tick_waiting()
+
+    def _check_waiting(self) -> None:
+        """A waiting tick whose inputs have not come within ``lockstep_timeout`` goes on without them."""
+        if self.waiting is not None and time.monotonic() - self.waiting[4] > self.p["lockstep_timeout"]:
+            self._tick_waiting(f"{self.p['lockstep_timeout']} s of wall time passed")
+
+    def _tick_waiting(self, why: str = "") -> None:
+        """Tick the waiting state on the inputs its stamp calls for (the newest before them if missing)."""
+        msg, stamp, q, v, _ = self.waiting
+        self.waiting = None
+        if why:
+            self.lockstep_timeouts += 1
+            self.get_logger().warning(f"lock-step: the tick at {stamp:.3f} s went on without "
+                                      f"{' and '.join(self._missing(stamp))} ({why}; {self.lockstep_timeouts} "
+                                      "such ticks so far)", throttle_duration_sec=5.0)
+        frame, period = self._due(stamp)
+        self.contacts = self.contact_log.take(frame) if frame >= 1 else None
+        if period >= 0 and period != self.applied_period:
+            self.tracks = self.object_log.take(period) or []
+            self.models = self.model_log.take(period) or {}
+            self.objects = combine(self.tracks, self.models)
+            self.applied_period = period if self.object_log.ready(period) and self.model_log.ready(period) else None
+        self.tick_on(msg, stamp, q, v)
 
     def contact_at(self, stamp: float) -> Contact | None:
         """The skin's contact for a tick on the state of ``stamp`` [s]: the newest pressed taxels if sensed

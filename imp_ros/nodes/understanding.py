@@ -7,7 +7,7 @@ whose 500 Hz would cost this node a tenth of a core), through ``EnvironmentModel
 to a worker thread that runs the object tracker on ``object_period`` s of them at a time (a refit
 costs milliseconds; objects move slowly, contacts must not wait for them). Python's thread switch
 interval is lowered to ``SWITCH_INTERVAL`` so that the worker holds a reading up by no more than
-that. Publishes at ``publish_rate`` (steady clock):
+that. Publishes at ``publish_rate`` (steady clock; in lock-step on the readings' stamps, below):
 
     /understanding/objects         imp_msgs/ObjectList: id, centre, radius, class, last seen, hits
     /understanding/contact_models  imp_msgs/ContactModels: θ = [K, D, C], covariance, J1, σ, class, pairs
@@ -15,6 +15,17 @@ that. Publishes at ``publish_rate`` (steady clock):
     /diagnostics                   counters, the cost per reading (compute_*) and per tracker update
                                    (objects_*), median and p99, in CPU time: this best-effort node is
                                    preempted by the real-time loop, which wall time would count
+
+Lock-step (``lockstep``, set by the bringup's ``--fast``): the outputs must be functions of the
+readings alone, not of when the worker thread finished or the steady timer fired
+(imp_ros/core/lockstep.py). So each reading goes through ``EnvironmentModel.update`` in the
+callback, both paths in order (the tracker still on ``object_period`` s of points, batched on the
+readings' stamps), stale readings are skipped (a wall-clock pause is not a stale device), and the
+three topics are published after the first reading of each period of 1 / ``publish_rate`` s of
+reading time, stamped with that reading's stamp: the newest reading they include. The planner waits
+for them. /skin/taxels is then received with a queue of ``LOCKSTEP_DEPTH``, so that none is lost
+while the node runs behind the loop (the planner's lag plus one period at most); its compute figures
+include the tracker updates.
 
 Readings whose arrays disagree, or without a joint state (positions and velocities), are dropped and
 counted; so are the readings it never saw because it fell behind (gaps in the frames' sequence numbers).
@@ -35,6 +46,7 @@ from rclpy.node import Node
 from visualization_msgs.msg import Marker, MarkerArray
 
 from imp_ros.core.control.robot_model import RobotModel
+from imp_ros.core.lockstep import period_of
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
 from imp_ros.core.understanding.classification import ClassifierParams
@@ -53,7 +65,10 @@ PARAMS = [
     Param("confidence_threshold", 0.8, "an object is classified once its confidence σ reaches this", 0.0, 1.0),
     Param("publish_rate", 10.0, "rate of the object list, contact models and markers [Hz]", 0.5, 100.0),
     Param("object_period", 0.05, "the tracker takes this long of surface points at a time [s]", 0.005, 1.0),
+    Param("lockstep", False, "lock-step: one thread, published on the readings' stamps (set with the fake "
+          "hardware's realtime false)"),
 ]
+LOCKSTEP_DEPTH = 200  # lock-step: /skin/taxels queue depth (1 s of frames)
 SWITCH_INTERVAL = 0.0002  # s, Python's thread switch interval in this node (default 0.005)
 CLASS_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2)}
 OBJECT_CLASS = {"unknown": ObjectList.UNKNOWN, "operable": ObjectList.OPERABLE, "inoperable": ObjectList.INOPERABLE}
@@ -109,8 +124,11 @@ class UnderstandingNode(Node):
                                    forgetting=p["forgetting"], object_period=p["object_period"],
                                    classifier=ClassifierParams(confidence_threshold=p["confidence_threshold"]))
         self.model = EnvironmentModel(robot, layout, params)
-        sys.setswitchinterval(SWITCH_INTERVAL)
-        self.objects = ObjectWorker(self.model)
+        self.lockstep = p["lockstep"]
+        self.published_period = -(2**62)  # lock-step: period index of the last publish
+        if not self.lockstep:
+            sys.setswitchinterval(SWITCH_INTERVAL)
+        self.objects = None if self.lockstep else ObjectWorker(self.model)
         self.timer = CycleTimer(clock=time.thread_time)
         self.dropped = {"malformed": 0, "no_joint_state": 0, "missed_readings": 0}
         self.last_sequence: int | None = None
@@ -119,9 +137,10 @@ class UnderstandingNode(Node):
         self.models_pub = self.create_publisher(ContactModels, "/understanding/contact_models", 10)
         self.markers_pub = self.create_publisher(MarkerArray, "/understanding/markers", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(TaxelArray, "/skin/taxels", self.on_taxels, 10)
+        self.create_subscription(TaxelArray, "/skin/taxels", self.on_taxels, LOCKSTEP_DEPTH if self.lockstep else 10)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0 / p["publish_rate"], self.publish_state, clock=steady)
+        if not self.lockstep:
+            self.create_timer(1.0 / p["publish_rate"], self.publish_state, clock=steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
 
     def on_taxels(self, msg: TaxelArray) -> None:
@@ -129,6 +148,8 @@ class UnderstandingNode(Node):
         reading = from_msg(msg, self.joint_names)
         if reading is None:
             self.dropped["malformed"] += 1
+            return
+        if self.lockstep and reading.stale:
             return
         if not reading.stale:
             if self.last_sequence is not None and reading.sequence > self.last_sequence + 1:
@@ -138,10 +159,23 @@ class UnderstandingNode(Node):
         if q is None or v is None or not (np.isfinite(q).all() and np.isfinite(v).all()):
             self.dropped["no_joint_state"] += 1
             return
+        if self.lockstep:
+            self.on_reading_lockstep(reading, q, v)
+            return
         with self.timer:
             self.objects.put(reading.stamp, *self.model.surface(reading, q))
             self.model.update_contact(reading, q, v)
         self.last_stamp = max(self.last_stamp, reading.stamp)
+
+    def on_reading_lockstep(self, reading, q: np.ndarray, v: np.ndarray) -> None:
+        """Lock-step: the reading through both paths, then the outputs if it is the first of a period."""
+        with self.timer:
+            self.model.update(reading, q, v)
+        self.last_stamp = max(self.last_stamp, reading.stamp)
+        period = period_of(reading.stamp, 1.0 / self.p["publish_rate"])
+        if period > self.published_period:
+            self.published_period = period
+            self.publish_state()
 
     def publish_state(self) -> None:
         """Object list, contact models and markers."""
@@ -186,14 +220,15 @@ class UnderstandingNode(Node):
                   "unassigned_pairs": c.unassigned_pairs, "objects": len(self.model.tracks()),
                   "models": len(self.model.models), **self.dropped,
                   **{f"pairs_rejected_{k}": v for k, v in self.model.pairs.counters.rejected.items()},
-                  **self.timer.summary(), **self.objects.timer.summary("objects")}
+                  **self.timer.summary(), **(self.objects.timer.summary("objects") if self.objects else {})}
         self.diag_pub.publish(diagnostics(to_time_msg(self.last_stamp), "understanding", DiagnosticStatus.OK,
                                           "understanding", values))
 
 
     def close(self) -> None:
         """Stop the tracker's thread."""
-        self.objects.close()
+        if self.objects is not None:
+            self.objects.close()
 
 
 def main() -> None:
