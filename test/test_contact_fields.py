@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from imp_ros.core.planning.belief import Contact, ObjectBelief, skin_contact
-from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, limit_towards, pushing_force,
-                                          repulsive_force)
+from imp_ros.core.planning.belief import Contact, ObjectBelief, skin_contact, unexplained_points
+from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, limit_towards, nearest_per_sector,
+                                          pushing_force, repulsive_force)
+from imp_ros.core.skin.taxel_stream import STATUS_VALID, TaxelReading
 from imp_ros.core.planning.local_target import Obstacle, free, free_local_target
 from imp_ros.core.planning.planner import APPROACH, PERCEIVE, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams, probing_force
@@ -186,3 +187,52 @@ def test_the_probe_is_damped_with_d_max_above_its_speed_limit():
     slow = probing_force(probe, start, X, now, start, (probe.max_speed - 0.01) * X)
     fast = probing_force(probe, start, X, now, start, (probe.max_speed + 0.01) * X)
     assert (slow - fast) @ X == pytest.approx(probe.damping * 0.02 + probe.max_damping * 0.01)
+
+
+def test_the_viscous_fields_of_a_narrow_gap_hold_jointly():
+    """Two unknown objects either side of a gap narrower than the tool: the drive into the gap is cut
+    so that it pushes towards neither by more than its cap (cut one after the other, the second cut
+    pushed the tool towards the first)."""
+    n1, n2 = np.array([np.cos(1.3), np.sin(1.3)]), np.array([np.cos(-1.3), np.sin(-1.3)])  # 150° apart
+    drive = np.array([8.0, 3.0])
+    force = limit_towards(drive, np.zeros(2), np.array([n1, n2]), np.array([P.safe_speed] * 2), P.viscous_gain,
+                          P.max_damping, P.touch_force)
+    assert force @ n1 <= P.touch_force + 0.01 and force @ n2 <= P.touch_force + 0.01
+    single = limit_towards(drive, np.zeros(2), n1, P.safe_speed, P.viscous_gain, P.max_damping, P.touch_force)
+    assert single @ n2 > 1.0, "n₁ alone leaves the drive towards n₂"
+
+
+def test_a_pushed_objects_reaction_towards_an_unknown_neighbour_is_held_back():
+    n = np.array([0.0, 1.0])  # the neighbour
+    reaction = np.array([0.0, 4.0])  # the pushed spring pushes the tool towards it with 4 N
+    force = limit_towards(np.array([5.0, 0.0]), np.zeros(2), n, 0.01, P.viscous_gain, P.max_damping, P.touch_force,
+                          reaction)
+    assert force @ n == pytest.approx(max(P.max_damping * 0.01, P.touch_force) - 4.0)
+    away = limit_towards(np.array([5.0, 0.0]), np.zeros(2), n, 0.01, P.viscous_gain, P.max_damping, P.touch_force,
+                         -reaction)
+    np.testing.assert_allclose(away, [5.0, 0.0]), "a reaction away from it loosens nothing"
+
+
+def test_the_nearest_unexplained_point_per_sector_is_taken_once():
+    tool = np.array([0.5, 0.0])
+    points = np.array([[0.53, 0.0], [0.535, 0.002], [0.5, 0.04], [0.7, 0.0], [0.5, -0.025]])
+    directions, gaps = nearest_per_sector(tool, points, 0.02, 0.08)
+    assert len(gaps) == 3, "0.53 and 0.535 are one sector, 0.7 beyond ε"
+    order = np.argsort(gaps)
+    np.testing.assert_allclose(gaps[order], [0.005, 0.01, 0.02], atol=1e-9)
+    np.testing.assert_allclose(directions[order[0]], [0.0, -1.0], atol=1e-9)
+
+
+def test_the_surface_no_object_explains_slows_the_tool_as_an_unknown_object_would():
+    reading = TaxelReading(stamp=0.0, sequence=0, ids=np.arange(2), positions=np.array(
+        [[0.52, 0.0, 0.05], [0.5, 0.02, 0.05]]), normals=np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+        proximity=np.array([0.004, 0.03]), force=np.zeros(2), status=np.full(2, STATUS_VALID, dtype=np.uint8))
+    known = ObjectBelief(1, np.array([0.5, 0.09]), 0.04, "unknown")  # explains the point at (0.5, 0.05)
+    points = unexplained_points(reading, [known], 0.0, 0.02)
+    np.testing.assert_allclose(points, [[0.524, 0.0]], atol=1e-6)
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    cruising = CRUISE * X
+    free = planner.tick(np.array([0.5, 0.0]), cruising, 0.0).force
+    slowed = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005).tick(np.array([0.5, 0.0]), cruising, 0.0,
+                                                                  unexplained=points).force
+    assert slowed[0] < free[0] - 1.0, "braking towards the unexplained surface 4 mm ahead"

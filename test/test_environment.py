@@ -191,3 +191,17 @@ def test_the_touched_object_is_moved_to_where_the_contact_says_before_the_next_t
     (after,) = model.update_objects(1.0, np.empty((0, 2)), np.array([[0.45, 0.0, 0.02]]))
     assert after.id == before.id
     np.testing.assert_allclose(after.centre, before.centre + np.array([0.02, 0.0]), atol=1e-9)
+
+
+def test_an_object_that_gave_way_is_not_fixed_when_it_jams_later():
+    model = ObjectContactModel(5, RecursiveEstimator())
+    for k in range(400):  # slides 4 cm under 3 N: movable
+        model.add(pair(0.005 * k, 1e-4 * k, 0.02, 3.0), ClassifierParams())
+    assert model.label == "movable"
+    for k in range(200):  # then held against a neighbour, pressed with 6 N in a new episode: no motion
+        model.add(pair(3.0 + 0.005 * k, 0.0, 0.0, 6.0, episode=1), ClassifierParams())
+    assert model.label == "movable"
+    fixed = ObjectContactModel(6, RecursiveEstimator())
+    for k in range(200):
+        fixed.add(pair(0.005 * k, 0.0, 0.0, 6.0), ClassifierParams())
+    assert fixed.label == "fixed"

@@ -206,3 +206,9 @@ def test_random_scenario_loads_in_pybullet(seed: int):
         np.testing.assert_allclose(tip[:2], HOME, atol=1e-3)
     finally:
         world.close()
+
+
+def test_no_object_stands_where_the_arms_base_and_lower_links_are(generated):
+    for scenario, _ in generated:
+        for o in scenario.objects:
+            assert math.hypot(o.x, o.y) - o.radius >= ROBOT.reach.min_radius, (scenario.name, o)

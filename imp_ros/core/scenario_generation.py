@@ -48,7 +48,9 @@ Placement. The path is the polyline p₀ → target 1 (→ target 2); a leg is o
                      on the path: a fraction 0.15–0.85 along a leg, sideways N(0, 0.04 m) clipped
                      to ± 0.08 m; else (0.15) anywhere in the targets' region
     clearances       a draw is repeated (a ring place 50 times, then as in an open layout) until
-                     the disc is on the table, ≥ 5 mm from every other object, ≥ r_t + 5 mm from
+                     the disc is on the table, outside the reach's inner radius + 5 mm (the arm's
+                     base and lower links stand there: objects at 9 cm from the base axis were
+                     swept through at 1.7 kN), ≥ 5 mm from every other object, ≥ r_t + 5 mm from
                      the tool at p₀, and ≥ r_t + r_g + 5 mm from every target
 
 All lengths in m, in the world frame (origin on the
@@ -238,6 +240,8 @@ def _fits(centre: np.ndarray, radius: float, placed: list[dict[str, Any]], targe
     if abs(centre[0] - cx) + radius > sx / 2 or abs(centre[1] - cy) + radius > sy / 2:
         return False
     tool = robot.tool.radius
+    if math.hypot(centre[0], centre[1]) - radius < robot.reach.min_radius + CLEARANCE:
+        return False  # where the arm's lower links stand: it would sweep through the object
     if math.dist(centre, robot.home_xy) < radius + tool + CLEARANCE:
         return False
     if any(math.dist(centre, t) < radius + tool + TARGET_TOLERANCE + CLEARANCE for t in targets):

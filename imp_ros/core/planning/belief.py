@@ -8,6 +8,14 @@ operable), θ̂ = [K, D, C] its ``stiffness`` [N/m], ``damping`` [N·s/m], ``con
 n (unit, from the tool into the object: the pressed taxels' outward normal, force-weighted), the
 skin's total contact force [N] and the object it belongs to (the nearest outline within
 ``assign_distance``; −1 when none is known there).
+
+Unexplained surface: the points s = p + d n [m] the reading's proximity sees (``proximity_points.
+surface_points``: the table and steep rays left out) that lie farther than ``assign_distance``
+outside every known object's disc: something the object list does not have yet (an object just
+come into view, one hidden behind another until the arm moved round, one too close to home for the
+tracker to have found it before the first move). The planner slows towards them as towards an
+unknown object: the skin sees them a reading after they come into range, the tracker's track comes
+hundreds of milliseconds later.
 """
 
 from __future__ import annotations
@@ -18,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from imp_ros.core.skin.taxel_stream import TaxelReading
+from imp_ros.core.skin.taxel_stream import STATUS_VALID, TaxelReading
 from imp_ros.core.understanding.environment import nearest_object
+from imp_ros.core.understanding.proximity_points import surface_points
 
 LABELS = ("unknown", "fixed", "movable", "elastic")
 
@@ -88,6 +97,22 @@ def reading_contact(reading: TaxelReading | None, objects: list[ObjectBelief], a
         return None
     pressed = reading.contacts()
     return skin_contact(pressed.positions, pressed.normals, pressed.force, objects, assign_distance, min_force)
+
+
+def unexplained_points(reading: TaxelReading | None, objects: list[ObjectBelief], table_height: float,
+                       margin: float) -> np.ndarray:
+    """The reading's surface points (k, 2) [m] farther than ``margin`` [m] outside every object's disc
+    (module docstring), the table top at ``table_height`` [m]; none without a reading, or for a stale one."""
+    if reading is None or reading.stale:
+        return np.empty((0, 2))
+    points = surface_points(reading.positions, reading.normals, reading.proximity, table_height,
+                            valid=(reading.status & STATUS_VALID) != 0).points
+    if not objects or not len(points):
+        return points
+    centres = np.array([o.centre for o in objects])
+    reach = np.array([o.radius for o in objects]) + margin
+    distance = np.hypot(points[:, None, 0] - centres[None, :, 0], points[:, None, 1] - centres[None, :, 1])
+    return points[~(distance <= reach).any(axis=1)]
 
 
 def combine(tracks: Iterable[tuple[int, np.ndarray, float]],

@@ -65,19 +65,71 @@ def approach_speed_limit(gap: float, cruise: float, safe_speed: float, decelerat
     return min(cruise, math.sqrt(safe_speed**2 + 2.0 * deceleration * max(0.0, gap - creep_gap)))
 
 
-def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, direction: np.ndarray, speed_limit: float,
-                  viscous_gain: float, max_damping: float, touch_force: float) -> np.ndarray:
+def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.ndarray, speed_limits: np.ndarray,
+                  viscous_gain: float, max_damping: float, touch_force: float,
+                  external: np.ndarray | None = None) -> np.ndarray:
     """``force`` [N] (the drive of the other fields, before the free-space damping −k_d ẋ, which the
-    caller adds once) with an unknown object's viscous field along ``direction`` n (unit, tool →
-    object): the drive f = force·n, if > 0, cut to max(D_max v_lim, touch_force), and the damping along n raised from
-    k_d to the critical D = max(k_d, f / v_lim) ≤ D_max (module docstring). Across n, unchanged."""
-    along = float(force @ direction)
-    if along <= 0.0:  # moving off it or past it: nothing to slow
+    caller adds once) with the viscous fields of unknown objects along ``directions`` n_i (unit, tool →
+    object; (2,) or (m, 2)) and their ``speed_limits`` v_lim,i [m/s] (scalar or (m,)), all at once:
+
+    - each n_i the drive pushes along, f_i = force·n_i > 0, is cut to c_i = min(f_i, max(D_max v_lim,i,
+      touch_force)) and its damping raised from k_d to the critical D_i = max(k_d, c_i / v_lim,i) ≤ D_max
+      (module docstring);
+    - the cuts hold jointly: the drive is projected onto {F : F·n_i ≤ c_i for every i} (the other
+      directions' caps bound the ones the drive did not push along; ``project_onto_caps``). Cut one
+      after another, a cut towards one object of a narrow gap pushed the tool towards the other
+      (n₁·n₂ < 0), and the tool slid into the gap at 1 cm/s;
+    - ``external`` [N] (2,), the force the environment is measured to exert on the tool (the skin's
+      contact: an object being pushed pushes back), tightens the caps where it pushes towards n_i:
+      c_i − max(0, F_ext·n_i) (F* then holds the tool back against it). A pushed spring's reaction
+      drove the tool into the neighbour beside it at 1.7 cm/s, damped by D_max alone. Where it pushes
+      away from n_i the cap is not loosened: the contact may end (slip) at any tick.
+
+    Across every n_i, unchanged: passing an object is free."""
+    directions = np.atleast_2d(np.asarray(directions, dtype=float))
+    limits = np.broadcast_to(np.asarray(speed_limits, dtype=float), (len(directions),))
+    external = np.zeros(2) if external is None else np.asarray(external, dtype=float)
+    force = np.asarray(force, dtype=float)
+    along = directions @ force
+    caps = np.maximum(max_damping * limits, touch_force)
+    active = along > 0.0  # driven towards it: slowed; moving off or past it: only its cap bounds the others' cuts
+    cuts = np.where(active, np.minimum(along, caps), caps)
+    damping = np.where(active, np.minimum(np.maximum(viscous_gain, cuts / limits), max_damping), viscous_gain)
+    drive = project_onto_caps(force, directions, cuts - np.maximum(directions @ external, 0.0))
+    return drive - ((damping - viscous_gain) * (directions @ tool_velocity)) @ directions
+
+
+def project_onto_caps(force: np.ndarray, directions: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """The point (2,) nearest ``force`` of the polygon {F : F·n_i ≤ b_i} (directions n_i (m, 2) unit,
+    bounds b_i (m,)): ``force`` itself if inside, else the nearest of its projections on the edges'
+    lines that is inside (the projection on the polygon, when it lies on an edge), else the nearest
+    vertex inside. Exact in the plane; m is a dozen at most. An empty polygon (caps that contradict
+    each other) gives the vertex that breaks them least."""
+    along = directions @ force
+    if np.all(along <= bounds + _INSIDE):
         return force
-    cut = min(along, max(max_damping * speed_limit, touch_force))
-    damping = min(max(viscous_gain, cut / speed_limit), max_damping)
-    speed = float(tool_velocity @ direction)
-    return force - ((along - cut) + (damping - viscous_gain) * speed) * direction
+    edges = force - (along - bounds)[:, None] * directions
+    inside = (edges @ directions.T <= bounds + _INSIDE).all(axis=1)
+    if inside.any():
+        edges = edges[inside]
+        return edges[np.argmin(((edges - force) ** 2).sum(axis=1))]
+    i, j = np.triu_indices(len(directions), k=1)
+    determinant = directions[i, 0] * directions[j, 1] - directions[i, 1] * directions[j, 0]
+    keep = np.abs(determinant) > 1e-9
+    if not keep.any():
+        return edges[np.argmin(along - bounds)]
+    i, j, determinant = i[keep], j[keep], determinant[keep]
+    vertices = np.column_stack([bounds[i] * directions[j, 1] - bounds[j] * directions[i, 1],
+                                directions[i, 0] * bounds[j] - directions[j, 0] * bounds[i]]) / determinant[:, None]
+    violation = (vertices @ directions.T - bounds).max(axis=1)
+    inside = violation <= _INSIDE
+    if not inside.any():
+        return vertices[np.argmin(violation)]
+    vertices = vertices[inside]
+    return vertices[np.argmin(((vertices - force) ** 2).sum(axis=1))]
+
+
+_INSIDE = 1e-9  # N, slack of the caps' test
 
 
 OUTLINE_SAMPLES = 72  # points of an object's outline searched for o*, every 5°
@@ -129,3 +181,25 @@ def surface_gaps(tool: np.ndarray, objects: list[ObjectBelief], tool_radius: flo
     centres = np.array([o.centre for o in objects])
     radii = np.array([o.radius for o in objects])
     return np.hypot(centres[:, 0] - tool[0], centres[:, 1] - tool[1]) - radii - tool_radius
+
+
+SECTORS = 12  # bearings round the tool, 30° each, an unexplained point's viscous field is taken once per
+
+
+def nearest_per_sector(tool: np.ndarray, points: np.ndarray, tool_radius: float,
+                       within: float) -> tuple[np.ndarray, np.ndarray]:
+    """Of the points (k, 2) [m] whose gap to the tool's surface is below ``within`` [m], the nearest in
+    each of ``SECTORS`` bearings round the tool: unit directions tool → point (m, 2) and gaps [m] (m,).
+    One per sector: each viscous field raises the damping along its direction, and the points of one
+    surface, seen by several taxels, must not add up."""
+    offsets = np.asarray(points, dtype=float).reshape(-1, 2) - tool
+    distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    gaps = distance - tool_radius
+    near = (gaps < within) & (distance > 1e-9)
+    if not near.any():
+        return np.empty((0, 2)), np.empty(0)
+    offsets, distance, gaps = offsets[near], distance[near], gaps[near]
+    sector = np.floor((np.arctan2(offsets[:, 1], offsets[:, 0]) + np.pi) / (2.0 * np.pi) * SECTORS).astype(int) % SECTORS
+    order = np.lexsort((gaps, sector))
+    first = order[np.r_[True, np.diff(sector[order]) != 0]]
+    return offsets[first] / distance[first, None], np.maximum(gaps[first], 0.0)

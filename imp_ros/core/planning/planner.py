@@ -13,7 +13,8 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
   (``local_target.free_local_target``, eqs. 29–30), and
 
       F* = k_g (g* − x) − k_d ẋ                                  attraction, viscosity  (eqs. 16, 17, 34)
-           with each unknown object's viscous field along n_i     (``fields.limit_towards``, eqs. 21–25)
+           with the unknown objects' viscous fields along n_i,    (``fields.limit_towards``, eqs. 21–25)
+             all at once, last, and bounding the total with the contact's measured reaction
            + the pushed operable object's expected resistance     (``fields.pushing_force``, eq. 18),
              before the unknown objects' viscous fields, so that a push never drives the tool into
              a neighbour faster than their approach allows,
@@ -21,10 +22,14 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
              object slips off the tool, what held it back is gone: no lunge); an operable object
              that the skin feels pressed with ``push_force`` does not give way enough (an elastic
              one at K Δx = push_force) and is from then on treated as inoperable (``blocking``)
-           + each inoperable object's repulsion from its o*       (``fields.repulsive_force``, eqs. 26–27)
+           + each inoperable object's repulsion from its o*       (``fields.repulsive_force``, eqs. 26–27),
+             before the viscous fields too (a repulsion must not push the tool into an unknown object)
 
   bounded by ``max_force``. A contact with something no object of the list explains is slowed like
-  an unknown object at zero gap: pressed with D_max v_safe, not the attraction's 8 N.
+  an unknown object at zero gap: pressed with D_max v_safe, not the attraction's 8 N; so is the way
+  towards the surface points the skin's proximity sees and no object explains
+  (``belief.unexplained_points``), the nearest in each 30° of bearing (``fields.nearest_per_sector``),
+  at their gap.
 
     Δv  = F* T / m_a                                              eqs. 36–37 over the tick T, virtual mass m_a
 
@@ -43,7 +48,8 @@ import numpy as np
 from imp_ros.core.control.limits import clamp_norm
 from imp_ros.core.planning.belief import Contact, ObjectBelief
 from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, hausdorff_point,
-                                          limit_towards, pushing_force, repulsive_force, surface_gaps, viscous_force)
+                                          limit_towards, nearest_per_sector, pushing_force, repulsive_force,
+                                          surface_gaps, viscous_force)
 from imp_ros.core.planning.local_target import Obstacle, free_local_target
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 from imp_ros.core.world import in_target_domain
@@ -152,9 +158,11 @@ class ReactivePlanner:
             self.active_target += 1
 
     def tick(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float,
-             objects: list[ObjectBelief] = (), contact: Contact | None = None) -> PlannerOutput:
+             objects: list[ObjectBelief] = (), contact: Contact | None = None,
+             unexplained: np.ndarray | None = None) -> PlannerOutput:
         """Plan from the tool position [m] and velocity [m/s] in the plane at ``time`` [s], the objects
-        known now and the skin's contact (None: none)."""
+        known now, the skin's contact (None: none) and the surface points (k, 2) [m] it sees that no
+        object explains (None: none)."""
         self._advance(tool, time)
         p = self.params
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
@@ -173,7 +181,7 @@ class ReactivePlanner:
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             intent = PERCEIVE
         else:
-            force = self._approach_force(tool, tool_velocity, goal, local, objects, gaps, contact, touched)
+            force = self._approach_force(tool, tool_velocity, goal, local, objects, gaps, contact, touched, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         return PlannerOutput(
@@ -223,7 +231,7 @@ class ReactivePlanner:
 
     def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, goal: np.ndarray, local: np.ndarray,
                         objects: list[ObjectBelief], gaps: np.ndarray, contact: Contact | None,
-                        touched: ObjectBelief | None) -> np.ndarray:
+                        touched: ObjectBelief | None, unexplained: np.ndarray | None) -> np.ndarray:
         """F* of the intent s_p (module docstring); ``gaps`` [m] from the tool's surface to each object."""
         p = self.params
         cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
@@ -241,20 +249,29 @@ class ReactivePlanner:
             drive = drive + (cut - along) * n
         elif contact is None:
             self._push = None
+        directions, limits = [], []  # the unknown objects' viscous fields, applied jointly (fields.limit_towards)
         for index in np.argsort(gaps, kind="stable"):
             belief, gap = objects[index], float(gaps[index])
             if gap >= p.energy_radius:
                 break
             inoperable = self._inoperable(belief)
             if belief.unknown and not inoperable:
-                limit = approach_speed_limit(gap, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap)
-                drive = limit_towards(drive, tool_velocity, towards(tool, belief.centre), limit, p.viscous_gain,
-                                      p.max_damping, p.touch_force)
+                directions.append(towards(tool, belief.centre))
+                limits.append(approach_speed_limit(gap, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
             elif inoperable:
                 centre = hausdorff_point(belief, tool, goal, p.energy_radius)
                 if centre is not None:
                     drive = drive + repulsive_force(tool, centre, gap, p.clearance, p.repulsion_gain)
         if contact is not None and touched is None:  # something the object list does not explain
-            drive = limit_towards(drive, tool_velocity, contact.direction, p.safe_speed, p.viscous_gain, p.max_damping,
-                                  p.touch_force)
+            directions.append(contact.direction)
+            limits.append(p.safe_speed)
+        if unexplained is not None and len(unexplained):
+            for direction, gap in zip(*nearest_per_sector(tool, unexplained, p.tool_radius, p.energy_radius)):
+                directions.append(direction)
+                limits.append(approach_speed_limit(float(gap), cruise, p.safe_speed, p.approach_deceleration,
+                                                   p.creep_gap))
+        if directions:
+            reaction = np.zeros(2) if contact is None else -contact.force * contact.direction
+            drive = limit_towards(drive, tool_velocity, np.array(directions), np.array(limits), p.viscous_gain,
+                                  p.max_damping, p.touch_force, reaction)
         return drive + viscous_force(tool_velocity, p.viscous_gain)

@@ -17,6 +17,8 @@ Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [ra
 
 A class once found stays until another one is: the pairs of a push after the probe (the object
 sliding off the tool, a spring pushed past its hold) fit no contact model, and σ falls with them.
+An operable object never becomes fixed: one that gave way before and now holds under the probing
+force is jammed against a neighbour (the planner's ``blocking`` goes round it), not fixed.
 A new contact episode on an object continues its estimate: Δx restarts with the episode, which an
 elastic object (back at rest when released) and a movable one (K ≈ 0) both allow. Within an
 episode the pairs stay with the model of its first assigned pair: a pushed object's circle lags
@@ -55,6 +57,7 @@ class _HasDisc(Protocol):
 
 Disc = TypeVar("Disc", bound=_HasDisc)
 TRACK_STATUS = {"unknown": "unknown", "fixed": "inoperable", "movable": "operable", "elastic": "operable"}
+OPERABLE = ("movable", "elastic")
 
 
 @dataclass(frozen=True)
@@ -103,7 +106,9 @@ class ObjectContactModel:
             return
         self.estimate = self.estimator.estimate()
         label = classify(self.estimate, self.peak_force, self.displacement_span, classifier)
-        self.label = self.label if label == "unknown" else label  # a class once found is not lost
+        if label == "unknown" or (label == "fixed" and self.label in OPERABLE):
+            return  # a class once found is not lost; an object seen to give way is jammed now, not fixed
+        self.label = label
 
 
 @dataclass
