@@ -133,11 +133,16 @@ def lockstep_overrides(specs: list[NodeSpec]) -> None:
     understanding_period = 1.0 / float(param_value(understanding, "publish_rate", 10.0)) if understanding else 0.0
     # the waits' wall-time limits, each below the one waiting on it: a frame for its joint state (bridge),
     # a tick for its inputs (planner), the command for the tick (controller); long, so that a loaded
-    # machine (the first messages of a run are the slowest) never reaches them, short enough for a dead node
-    extra = {"driver_bridge": {"lockstep_frame_period": frame_period, "lockstep_timeout": 1.0},
-             "understanding": {"lockstep": True},
-             "controller": {"lockstep_timeout": 3.0},
-             "planner": {"lockstep": True, "lockstep_timeout": 2.0,
+    # machine never reaches them (the start is the slowest: the planner's first tick waits until DDS has
+    # matched its topics, 2 s once on a loaded machine), short enough for a dead node
+    # the first messages wait until their subscribers are matched: the consumer and the recorder
+    also = int(RECORDER in by_name)
+    extra = {"driver_bridge": {"lockstep_frame_period": frame_period, "lockstep_timeout": 2.0,
+                               "lockstep_taxel_subscribers": int("understanding" in by_name) + also,
+                               "lockstep_contact_subscribers": int("planner" in by_name) + also},
+             "understanding": {"lockstep": True, "lockstep_subscribers": int("planner" in by_name) + also},
+             "controller": {"lockstep_timeout": 10.0},
+             "planner": {"lockstep": True, "lockstep_timeout": 8.0,
                          "lockstep_frame_period": frame_period if "driver_bridge" in by_name else 0.0,
                          # 0: no understanding node, nothing to wait for
                          "lockstep_understanding_period": understanding_period if understanding else 0.0}}

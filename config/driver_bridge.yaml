@@ -19,4 +19,6 @@ driver_bridge:
     tare_window: 0.5            # s of recent frames the ~/tare service averages
     lockstep_frame_period: 0.0  # s, lock-step with the fake hardware (the bringup's --fast: 1 / skin_rate):
                                 # frame s is stamped at its sensing instant (s + 1) x this; 0: off
-    lockstep_timeout: 0.3       # s wall, a lock-step frame waits this long for the joint state at its instant
+    lockstep_timeout: 0.3       # s wall, a lock-step frame waits this long for the joint state at its instant (--fast: 2 s)
+    lockstep_taxel_subscribers: 0    # lock-step: the first frame waits (<= 5 s) for this many matched /skin/taxels subscribers
+    lockstep_contact_subscribers: 0  # ... and /skin/contacts ones (the bringup's --fast counts them)

@@ -36,4 +36,4 @@ planner:
     lockstep_frame_period: 0.005  # s, skin frames are sensed every 1 / skin_rate (0: no skin)
     lockstep_understanding_period: 0.1  # s, 1 / the understanding's publish_rate (0: no understanding node)
     lockstep_understanding_lag: 0.01    # s, a tick on state t takes the understanding's output of the period of t - lag
-    lockstep_timeout: 0.3       # s wall, then the tick goes on without what is missing (controller waits 0.5 s)
+    lockstep_timeout: 0.3       # s wall, then the tick goes on without what is missing (below the controller's; --fast sets 8 s)

@@ -10,3 +10,4 @@ understanding:
     publish_rate: 10.0          # Hz, /understanding/objects, /contact_models, /markers
     object_period: 0.05         # s of surface points the tracker takes at a time (in its own thread)
     lockstep: false             # lock-step (the bringup's --fast): one thread, published on the readings' stamps
+    lockstep_subscribers: 0     # lock-step: the first output waits (<= 5 s) for this many matched subscribers (--fast counts them)

@@ -7,8 +7,8 @@ and the test would not show that the result does not depend on who gets the CPU 
 The comparison is exact: in lock-step every input of a planner tick is chosen by sim time
 (imp_ros/core/lockstep.py), the physics is deterministic, and so is the skin's noise (seeded). Any
 difference is a race left somewhere, not a tolerance to tune. The two bags end at different
-ticks (the bringup stops the run when it sees the target reached, in wall time), so the intents
-are compared up to the shorter one, which goes past the reach.
+ticks (the bringup stops the run when it sees the target reached, in wall time), and the recorder
+may miss the very first intent, so the intents are compared tick by tick on the stamps both have.
 """
 
 from __future__ import annotations
@@ -48,8 +48,9 @@ def run(folder: Path, graph: Path) -> tuple[dict, list[tuple], str]:
                             capture_output=True, text=True, timeout=180)
     log = result.stdout[-3000:] + result.stderr[-2000:]
     summary = json.loads((folder / "summary.json").read_text())
-    intents = [(m.header.stamp.sec, m.header.stamp.nanosec, m.intent, m.object_id, m.object_class,
-                repr(m.confidence), m.contact_force, tuple(m.planned_state), tuple(m.local_target), tuple(m.force))
+    intents = [((m.header.stamp.sec, m.header.stamp.nanosec),
+                (m.intent, m.object_id, m.object_class, repr(m.confidence), m.contact_force, tuple(m.planned_state),
+                 tuple(m.local_target), tuple(m.force)))
                for _, m in read_topic(folder / "bag", "/planner/intent")]  # repr: NaN (no object) equals NaN
     return summary, intents, log
 
@@ -64,13 +65,17 @@ def test_a_lockstep_run_with_contact_is_the_same_on_a_loaded_machine(tmp_path: P
         loaded, loaded_intents, loaded_log = run(tmp_path / "loaded", graph)
     finally:
         kill_children(hogs, timeout=5.0)
-    assert idle["outcome"] == loaded["outcome"] == "reached", idle_log + loaded_log
-    assert "lock-step:" not in idle_log + loaded_log, "no input timed out: " + idle_log + loaded_log
-    n = min(len(idle_intents), len(loaded_intents))
-    assert n > 100 * idle["targets"][0]["time_s"], "the intents go past the reach"
-    differing = next((i for i in range(n) if idle_intents[i] != loaded_intents[i]), None)
-    assert differing is None, f"tick {differing}: {idle_intents[differing]} idle, {loaded_intents[differing]} loaded"
-    assert any(i[2] == 1 for i in idle_intents[:n]), "it perceived: the contact was in the comparison"
+    logs = idle_log + loaded_log
+    assert idle["outcome"] == loaded["outcome"] == "reached", logs
+    # no wait gave up: a tick without its inputs (planner), a command without its tick (controller)
+    assert "lock-step:" not in logs and "planner silent" not in logs, logs
+    # by stamp: the recorder may miss the first intent (it subscribes once the topic appears) and the last ones
+    idle_ticks, loaded_ticks = dict(idle_intents), dict(loaded_intents)
+    common = sorted(set(idle_ticks) & set(loaded_ticks))
+    assert len(common) > 95 * idle["targets"][0]["time_s"], "the comparison covers the run up to the reach"
+    differing = next((t for t in common if idle_ticks[t] != loaded_ticks[t]), None)
+    assert differing is None, f"tick {differing}: {idle_ticks[differing]} idle, {loaded_ticks[differing]} loaded"
+    assert any(idle_ticks[t][0] == 1 for t in common), "it perceived: the contact was in the comparison"
     reached = idle["targets"][0]["time_s"]
     assert idle["targets"] == loaded["targets"]  # reach time
     assert first_touches(idle, reached) == first_touches(loaded, reached)

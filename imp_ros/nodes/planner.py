@@ -25,7 +25,9 @@ understanding's objects and contact models of the period of t − ``lockstep_und
 first reading of the period), and ticks on exactly those. The messages are kept by frame and
 period index in small logs as they arrive, so a callback costs a dictionary insert; stale contacts
 are ignored. After ``lockstep_timeout`` s of wall time without them the tick goes on with what it
-has and the node logs what was missing (a dead input must not stop the run). In real time nothing
+has and the node logs what was missing (a dead input must not stop the run). The first tick also
+waits until its command and input topics are matched (DDS matches them after the nodes say they
+are ready: a first message lost to it would be waited for in vain). In real time nothing
 waits: the newest of each is used, as they come.
 """
 
@@ -99,6 +101,7 @@ PARAMS = [
           "without them (below the controller's lockstep_timeout)", 0.01, 10.0),
 ]
 LOCKSTEP_CHECK = 0.05  # s of steady time between two checks of a waiting tick's timeout
+LOCKSTEP_SETTLE = 0.2  # s of steady time after its topics are first seen matched before the first tick
 
 
 class PlannerNode(Node):
@@ -229,6 +232,8 @@ class PlannerNode(Node):
         self.model_log: InputLog[dict] = InputLog(8)
         self.applied_period: int | None = None  # the understanding period the beliefs are of
         self.lockstep_timeouts = 0
+        self.matched_since: float | None = None  # steady time [s] its lock-step topics were first seen matched
+        self.matched = False
         if self.lockstep:
             self.create_timer(LOCKSTEP_CHECK, self._check_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -246,12 +251,30 @@ class PlannerNode(Node):
     def _missing(self, stamp: float) -> list[str]:
         """What the tick on ``stamp`` still waits for (empty: ready)."""
         frame, period = self._due(stamp)
-        missing = []
+        missing = [] if self._topics_matched() else ["the matching of its topics (controller, bridge, understanding)"]
         if frame >= 1 and not self.contact_log.ready(frame):
             missing.append(f"the skin contacts of frame {frame}")
         if period >= 0 and not (self.object_log.ready(period) and self.model_log.ready(period)):
             missing.append(f"the understanding of period {period}")
         return missing
+
+    def _topics_matched(self) -> bool:
+        """Whether the controller hears the commands and the planner its inputs (then LOCKSTEP_SETTLE s
+        more, for the other side of each match): DDS matches endpoints after the nodes said they were
+        ready, and a first message lost to it would be waited for in vain, or answered without."""
+        if self.matched:
+            return True
+        if self.matched_since is None:
+            inputs = {sub.topic_name: sub.get_publisher_count() for sub in self.subscriptions}
+            needed = (["/skin/contacts"] if self.p["lockstep_frame_period"] > 0.0 else []) + \
+                (["/understanding/objects", "/understanding/contact_models"]
+                 if self.p["lockstep_understanding_period"] > 0.0 else [])
+            commands = self.force_pub.get_subscription_count() + self.delta_v_pub.get_subscription_count()
+            if commands < 1 or any(inputs.get(topic, 0) < 1 for topic in needed):
+                return False
+            self.matched_since = time.monotonic()
+        self.matched = time.monotonic() - self.matched_since >= LOCKSTEP_SETTLE
+        return self.matched
 
     def _try_waiting(self) -> None:
         """Tick the waiting state once its inputs are all in."""
@@ -259,7 +282,9 @@ class PlannerNode(Node):
             self._tick_waiting()
 
     def _check_waiting(self) -> None:
-        """A waiting tick whose inputs have not come within ``lockstep_timeout`` goes on without them."""
+        """A waiting tick whose inputs have not come within ``lockstep_timeout`` goes on without them (and
+        one whose topics were not matched yet is retried)."""
+        self._try_waiting()
         if self.waiting is not None and time.monotonic() - self.waiting[4] > self.p["lockstep_timeout"]:
             self._tick_waiting(f"{self.p['lockstep_timeout']} s of wall time passed")
 

@@ -21,7 +21,8 @@ readings alone, not of when the worker thread finished or the steady timer fired
 (imp_ros/core/lockstep.py). So each reading goes through ``EnvironmentModel.update`` in the
 callback, both paths in order (the tracker still on ``object_period`` s of points, batched on the
 readings' stamps), stale readings are skipped (a wall-clock pause is not a stale device), and the
-three topics are published after the first reading of each period of 1 / ``publish_rate`` s of
+three topics are published (the first time once ``lockstep_subscribers`` are matched) after the
+first reading of each period of 1 / ``publish_rate`` s of
 reading time, stamped with that reading's stamp: the newest reading they include. The planner waits
 for them. /skin/taxels is then received with a queue of ``LOCKSTEP_DEPTH``, so that none is lost
 while the node runs behind the loop (the planner's lag plus one period at most); its compute figures
@@ -67,7 +68,10 @@ PARAMS = [
     Param("object_period", 0.05, "the tracker takes this long of surface points at a time [s]", 0.005, 1.0),
     Param("lockstep", False, "lock-step: one thread, published on the readings' stamps (set with the fake "
           "hardware's realtime false)"),
+    Param("lockstep_subscribers", 0, "lock-step: the first publish waits (up to START_TIMEOUT s) until the "
+          "objects and contact models have this many matched subscribers", 0, 100),
 ]
+START_TIMEOUT = 5.0  # s wall, lock-step: the longest wait of the first publish for its subscribers
 LOCKSTEP_DEPTH = 200  # lock-step: /skin/taxels queue depth (1 s of frames)
 SWITCH_INTERVAL = 0.0002  # s, Python's thread switch interval in this node (default 0.005)
 CLASS_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2)}
@@ -174,8 +178,22 @@ class UnderstandingNode(Node):
         self.last_stamp = max(self.last_stamp, reading.stamp)
         period = period_of(reading.stamp, 1.0 / self.p["publish_rate"])
         if period > self.published_period:
+            if self.published_period < -1:
+                self._wait_for_subscribers()
             self.published_period = period
             self.publish_state()
+
+    def _wait_for_subscribers(self) -> None:
+        """Lock-step, the first publish: DDS matches a subscriber some time after its node said it was ready,
+        and an output published before would be lost to it (and waited for in vain by the planner)."""
+        deadline = time.monotonic() + START_TIMEOUT
+        while min(self.objects_pub.get_subscription_count(), self.models_pub.get_subscription_count()) \
+                < self.p["lockstep_subscribers"]:
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f"lock-step: the outputs' subscribers not all matched after "
+                                          f"{START_TIMEOUT} s: going on")
+                return
+            time.sleep(0.01)
 
     def publish_state(self) -> None:
         """Object list, contact models and markers."""
