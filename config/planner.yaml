@@ -29,6 +29,7 @@ planner:
     probe_lateral_stiffness: 300.0  # N/m
     probe_ramp: 1.0             # s
     probe_max_time: 8.0         # s, still unknown after this: inoperable
+    probe_max_speed: 0.03       # m/s along its line; above it the probe is damped with max_damping
     assign_distance: 0.02       # m
     contact_timeout: 0.05       # s
     # Lock-step (the bringup's --fast sets lockstep and the two periods; imp_ros/core/lockstep.py)

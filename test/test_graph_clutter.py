@@ -28,7 +28,7 @@ def run_scenario(name: str, folder: Path) -> dict:
 
 
 @pytest.mark.graph
-@pytest.mark.parametrize("name", ["fixed_on_line", "movable_on_line", "elastic_on_line"])
+@pytest.mark.parametrize("name", ["fixed_on_line", "movable_on_line", "elastic_on_line", "wall_with_gap", "cabinet"])
 def test_the_target_behind_an_object_is_reached_by_touch_gently_and_the_object_understood(name, tmp_path):
     summary = run_scenario(name, tmp_path / "run")
     assert summary["outcome"] == "reached", summary["log"]
@@ -39,15 +39,17 @@ def test_the_target_behind_an_object_is_reached_by_touch_gently_and_the_object_u
     for c in contacts:
         first.setdefault(c["object"], c)
     assert all(c["initial_force_n"] < INITIAL_FORCE for c in first.values()), contacts
-    for obj in objects:
+    touched = {c["object"] for c in contacts}
+    for obj in (o for o in objects if o["name"] in touched):  # one the tool never met need not be understood
         if obj["true_kind"] == "fixed":
             assert obj["estimated_class"] == "fixed", objects
             assert obj["displacement_m"] < 0.001
             assert sum(c["object"] == obj["name"] for c in contacts) == 1, "untouched after the probe"
         else:
             assert obj["estimated_class"] in ("movable", "elastic"), objects  # operable: pushed
-    if name == "movable_on_line":
-        assert objects[0]["displacement_m"] > MOVED
+    assert all(o["displacement_m"] > MOVED for o in objects if o["true_kind"] == "movable" and o["name"] in touched)
+    if name == "cabinet":  # no collision-free path: the pushed door opens the free space
+        assert summary["free_space"]["growth_percent"] > 0.0, summary["free_space"]
     intents = [m.intent for _, m in read_topic(tmp_path / "run" / "bag", "/planner/intent")]
     assert intents[0] == 0 and 1 in intents, "it approached, then perceived (a probed movable object may slide"
     # all the way to the target under the probe: the run can end while perceiving)

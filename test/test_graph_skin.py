@@ -15,6 +15,7 @@ import yaml
 
 from imp_ros.bag.reader import read_topic
 from imp_ros.core.skin.layout import default_layout_path, load_layout
+from imp_ros.core.skin.taxel_stream import STATUS_CONTACT, STATUS_NEAR
 
 REPO = Path(__file__).resolve().parents[1]
 POST = np.array([0.52, 0.0])  # m, the post's axis
@@ -70,12 +71,15 @@ def test_probe_proximity_falls_monotonically_to_contact_with_the_post(post_run):
 def test_contact_force_appears_on_the_taxels_that_face_the_post(post_run):
     pressed = []
     for _, msg in read_topic(post_run, "/skin/contacts"):
-        if len(msg.ids):
-            positions = np.array(msg.positions).reshape(-1, 3)
-            normals = np.array(msg.normals).reshape(-1, 3)
+        status = np.array(msg.status, dtype=np.uint8)
+        assert np.all(status & (STATUS_CONTACT | STATUS_NEAR)), "only taxels that feel or see something"
+        contact = (status & STATUS_CONTACT) != 0
+        if contact.any():
+            positions = np.array(msg.positions).reshape(-1, 3)[contact]
+            normals = np.array(msg.normals).reshape(-1, 3)[contact]
             to_post = POST - positions[:, :2]
             facing = np.sum(normals[:, :2] * to_post, axis=1) / np.linalg.norm(to_post, axis=1)
-            pressed.append((np.array(msg.force), facing))
+            pressed.append((np.array(msg.force)[contact], facing))
     assert len(pressed) > 50, "the probe stays pressed on the post"
     forces = np.concatenate([f for f, _ in pressed])
     facing = np.concatenate([c for _, c in pressed])

@@ -31,7 +31,7 @@ def test_a_parameter_set_sets_nested_values_and_refuses_unknown_or_bad_ones():
 
 
 def test_the_shipped_run_is_understood_and_a_stricter_threshold_changes_the_decision(tmp_path):
-    results = run(SAMPLE, ["default:", "strict:classifier.confidence_threshold=0.99"])
+    results = run(SAMPLE, ["default:", "strict:classifier.confidence_threshold=0.99,classifier.gave_way_displacement=1"])
     default, strict = results["default"]["box"], results["strict"]["box"]
     assert default.label == "movable" and default.decided_at > 0.0 and default.pairs > 100
     assert strict.label == "unknown" and strict.pairs == default.pairs, "the same pairs, another decision"

@@ -6,7 +6,9 @@ at the sensed stamp, forward kinematics) and publishes from that thread, so the 
 latency is not bounded by an executor timer:
 
     /skin/taxels     imp_msgs/TaxelArray, every frame: all taxels, stamped when sensed
-    /skin/contacts   imp_msgs/TaxelArray, every frame: the CONTACT taxels only (possibly none)
+    /skin/contacts   imp_msgs/TaxelArray, every frame: the taxels in contact or with an object near
+                     (CONTACT or NEAR bit, possibly none; a tenth of the layout): the planner's fast
+                     path, its contact and the surface no object explains yet
 
 While the device is stale (no reading for ``stale_timeout`` s of steady time) a 10 Hz steady timer
 publishes the last values on both topics with stale=True and status 0 (contacts: none).
@@ -208,7 +210,7 @@ class DriverBridgeNode(Node):
             for reading in readings:
                 if reading is not None:
                     self.taxels_pub.publish(to_msg(reading, self.stream.joint_names))
-                    self.contacts_pub.publish(to_msg(reading.contacts(), self.stream.joint_names))
+                    self.contacts_pub.publish(to_msg(reading.sensing(), self.stream.joint_names))
                     self.stream.record_latency(time.monotonic() - steady)
 
     def _lockstep_arrival(self, datagram: bytes, clock: float) -> float:

@@ -48,7 +48,7 @@ from sensor_msgs.msg import JointState
 from imp_ros import paths
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.lockstep import InputLog, frame_of, frames_due, period_due, period_of
-from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading_contact
+from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading_contact, unexplained_points
 from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
@@ -86,6 +86,8 @@ PARAMS = [
     Param("probe_lateral_stiffness", 300.0, "k_l, holds the probe on its line [N/m]", 0.0, 10000.0),
     Param("probe_ramp", 1.0, "soft start of the probing force [s]", 0.0, 10.0),
     Param("probe_max_time", 8.0, "an object still unknown after this long is taken as inoperable [s]", 0.1, 120.0),
+    Param("probe_max_speed", 0.03, "the probe is damped with max_damping above this speed along its line [m/s]",
+          0.001, 1.0),
     Param("assign_distance", 0.02, "a contact this close to an object's outline is on it [m]", 0.001, 0.2),
     Param("contact_timeout", 0.05, "a skin contact sensed longer ago than this before the state is old [s]",
           0.001, 1.0),
@@ -118,7 +120,8 @@ class PlannerNode(Node):
             raise ParameterError(f"probe_force_amplitude {p['probe_force_amplitude']} N must be below "
                                  f"probe_mean_force {p['probe_mean_force']} N (the probe must never pull away)")
         probing = ProbingParams(p["probe_mean_force"], p["probe_force_amplitude"], p["probe_frequency"],
-                                p["probe_damping"], p["probe_lateral_stiffness"], p["probe_ramp"], p["probe_max_time"])
+                                p["probe_damping"], p["probe_lateral_stiffness"], p["probe_ramp"], p["probe_max_time"],
+                                p["probe_max_speed"], p["max_damping"])
         self.planner = ReactivePlanner(
             PlannerParams(p["energy_radius"], p["attraction_gain"], p["viscous_gain"], p["max_force"],
                           p["virtual_mass"], self.period, config.tool.radius, p["safe_speed"],
@@ -129,6 +132,7 @@ class PlannerNode(Node):
             scenario.target_tolerance,
         )
         self.p = p
+        self.table_height = scenario.table.height
         self._setup_lockstep()
         self.tracks: list[tuple[int, np.ndarray, float]] = []
         self.models: dict[int, tuple[str, float, tuple[float, float, float]]] = {}
@@ -153,7 +157,7 @@ class PlannerNode(Node):
         self.bad_states = 0
         self.last_active = -1
         self.last_state_stamp = -math.inf  # s, robot time of the newest joint state
-        self.contact_stamp = 0.0  # s, sensing stamp of the contact of the latest contact_at (0: none)
+        self.contact_stamp = 0.0  # s, sensing stamp of the contact of the latest skin_at (0: none)
 
     def on_state(self, msg: JointState) -> None:
         """Tick on the first state at or past the next period boundary."""
@@ -180,7 +184,7 @@ class PlannerNode(Node):
         self.tick_walls.append(time.monotonic())
         with self.timer:
             position, velocity = self.robot.tool_motion(q, v)
-            out = self.planner.tick(position[:2], velocity[:2], stamp, self.objects, self.contact_at(stamp))
+            out = self.planner.tick(position[:2], velocity[:2], stamp, self.objects, *self.skin_at(stamp))
         self.publish(out, msg, position[2])
 
     def on_objects(self, msg: ObjectList) -> None:
@@ -306,18 +310,19 @@ class PlannerNode(Node):
             self.applied_period = period if self.object_log.ready(period) and self.model_log.ready(period) else None
         self.tick_on(msg, stamp, q, v)
 
-    def contact_at(self, stamp: float) -> Contact | None:
-        """The skin's contact for a tick on the state of ``stamp`` [s]: the newest pressed taxels if sensed
-        within ``contact_timeout`` before it (or after), else None. Keeps its sensing stamp [s] in
-        ``contact_stamp`` (0 for None), for the tick's /planner/intent."""
+    def skin_at(self, stamp: float) -> tuple[Contact | None, np.ndarray]:
+        """The skin's contact and the surface points (k, 2) [m] it sees that no object explains
+        (``belief.unexplained_points``), for a tick on the state of ``stamp`` [s]: of the newest
+        /skin/contacts if sensed within ``contact_timeout`` before it (or after), else None and none.
+        Keeps the contact's sensing stamp [s] in ``contact_stamp`` (0 for None), for the tick's /planner/intent."""
         self.contact_stamp = 0.0
         reading = None if self.contacts is None else from_msg(self.contacts, self.robot.joint_names)
         if reading is None or stamp - reading.stamp > self.p["contact_timeout"]:
-            return None
+            return None, np.empty((0, 2))
         contact = reading_contact(reading, self.objects, self.p["assign_distance"], self.p["contact_force"])
         if contact is not None:
             self.contact_stamp = reading.stamp
-        return contact
+        return contact, unexplained_points(reading, self.objects, self.table_height, self.p["assign_distance"])
 
     def publish(self, out: PlannerOutput, state: JointState, height: float) -> None:
         """F*, Δv, x* and (periodically or on progress) the status, all stamped with the state's stamp."""

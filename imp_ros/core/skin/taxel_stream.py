@@ -122,6 +122,10 @@ class TaxelReading:
         """The taxels with the CONTACT bit (possibly none)."""
         return self.subset((self.status & STATUS_CONTACT) != 0)
 
+    def sensing(self) -> TaxelReading:
+        """The taxels with the CONTACT or the NEAR bit: all that feel or see something (possibly none)."""
+        return self.subset((self.status & (STATUS_CONTACT | STATUS_NEAR)) != 0)
+
 
 @dataclass
 class StreamCounters:
