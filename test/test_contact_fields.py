@@ -236,3 +236,14 @@ def test_the_surface_no_object_explains_slows_the_tool_as_an_unknown_object_woul
     slowed = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005).tick(np.array([0.5, 0.0]), cruising, 0.0,
                                                                   unexplained=points).force
     assert slowed[0] < free[0] - 1.0, "braking towards the unexplained surface 4 mm ahead"
+
+
+def test_an_operable_object_not_in_contact_is_met_at_the_push_speed_not_at_cruise():
+    movable = post("movable", x=0.5 + 0.02 + 0.04 + 0.002, stiffness=0.0, damping=5.0, constant_force=2.0)  # 2 mm
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    out = planner.tick(np.array([0.5, 0.0]), CRUISE * X, 0.0, [movable])
+    free = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005).tick(np.array([0.5, 0.0]), CRUISE * X, 0.0).force
+    assert out.force[0] < free[0] - 1.0, "braking towards it"
+    pushing = planner.tick(np.array([0.5, 0.0]), P.push_speed * X, 0.01, [movable],
+                           Contact(np.array([0.52, 0.0]), X, 2.0, object_id=1))
+    assert pushing.force[0] > out.force[0], "in contact, the push takes over"

@@ -14,7 +14,9 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
 
       F* = k_g (g* − x) − k_d ẋ                                  attraction, viscosity  (eqs. 16, 17, 34)
            with the unknown objects' viscous fields along n_i,    (``fields.limit_towards``, eqs. 21–25)
-             all at once, last, and bounding the total with the contact's measured reaction
+             all at once, last, and bounding the total with the contact's measured reaction; an
+             operable object not in contact is met the same way at ``push_speed``, not at cruise
+             (its class may be wrong: a fixed object taken for it was hit at 53 N)
            + the pushed operable object's expected resistance     (``fields.pushing_force``, eq. 18),
              before the unknown objects' viscous fields, so that a push never drives the tool into
              a neighbour faster than their approach allows,
@@ -262,6 +264,9 @@ class ReactivePlanner:
                 centre = hausdorff_point(belief, tool, goal, p.energy_radius)
                 if centre is not None:
                     drive = drive + repulsive_force(tool, centre, gap, p.clearance, p.repulsion_gain)
+            elif touched is None or belief.id != touched.id:  # operable, not the one pushed now: met at push_speed
+                directions.append(towards(tool, belief.centre))
+                limits.append(approach_speed_limit(gap, cruise, p.push_speed, p.approach_deceleration, p.creep_gap))
         if contact is not None and touched is None:  # something the object list does not explain
             directions.append(contact.direction)
             limits.append(p.safe_speed)
