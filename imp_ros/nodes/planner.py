@@ -10,8 +10,9 @@ targets (/planner/status, imp_msgs/PlannerStatus).
 
 The environment (core: ``planning.belief``): the newest /understanding/objects and
 /understanding/contact_models make the objects the planner knows; the newest /skin/contacts (the
-pressed taxels, stamped when sensed) the contact, if sensed within ``contact_timeout`` of the
-tick's state. Each tick's decision goes on /planner/intent (imp_msgs/MotionIntent): intent, the
+taxels in contact or with an object near, stamped when sensed), if sensed within ``contact_timeout``
+of the tick's state, the contact (``belief.reading_contact``) and the surface no object explains
+yet (``belief.unexplained_points``). Each tick's decision goes on /planner/intent (imp_msgs/MotionIntent): intent, the
 object in contact with its class and σ, x*, g* and F*, and the sensing stamp of the contact F* was
 computed from (``contact_stamp``, zero without one: the controller measures the reaction latency
 with it, imp_ros/core/control/reaction_latency.py).

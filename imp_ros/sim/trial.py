@@ -6,9 +6,9 @@ The contact episodes are the summary's (``evaluation.summary.contact_episodes``)
 per-tick peak forces. An object is *touched* when it has an episode. Its estimated class is that
 of the final belief the planner most often assigned the skin's contact to while the object was in
 contact (its track, wherever a push took it), else of the final belief nearest its true final
-circle (within ``MATCH_TOLERANCE``, as the summary matches tracks), else 'unknown': a fixed object must read 'fixed', an
-operable one (movable, elastic) 'movable' or 'elastic' — what decides the planner's response
-(push or go round), the summary keeps the finer class. Only touched objects are judged on class
+circle (within ``MATCH_TOLERANCE``, as the summary matches tracks), else 'unknown'. A fixed object
+must read 'fixed', an operable one (movable, elastic) 'movable' or 'elastic': what decides the
+planner's response (push or go round); the summary keeps the finer class. Only touched objects are judged on class
 and displacement: an object the tool never met need not be understood. A fixed object "untouched
 after the probe" has one contact episode. The free-motion space before and after (the summary's
 ``free_space`` entry: the table area the tool can reach, from the true poses) and its growth [%]
@@ -124,14 +124,14 @@ def judge(scenario: Scenario, trace: LoopTrace, robot: RobotConfig | None = None
     """The verdict of one closed-loop run of ``scenario`` (the robot's home, tool and reach: ``robot``,
     config/robot.yaml by default)."""
     robot = load_robot_config() if robot is None else robot
-    verdicts = []
+    verdicts, final = [], {}
     for k, obj in enumerate(scenario.objects):
         start, end = trace.object_positions[0, k], trace.object_positions[-1, k]
         force = trace.object_forces[:, k]
         episodes = contact_episodes(trace.times, force, obj.name)
         label = estimated_class(end, obj.radius, trace.beliefs, trace.contact_objects[force > CONTACT_THRESHOLD])
         verdicts.append(ObjectVerdict(obj.name, obj.kind, label, float(np.linalg.norm(end - start)), tuple(episodes)))
-    final = {obj.name: tuple(float(v) for v in trace.object_positions[-1, k]) for k, obj in enumerate(scenario.objects)}
+        final[obj.name] = (float(end[0]), float(end[1]))
     free = free_space_entry(scenario, final, robot, tuple(robot.home_xy), tuple(float(v) for v in trace.tool[-1]))
     return TrialVerdict(scenario.name, tuple(verdicts), trace.reached_times, float(trace.times[-1]), free)
 

@@ -69,8 +69,9 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
                   viscous_gain: float, max_damping: float, touch_force: float,
                   external: np.ndarray | None = None) -> np.ndarray:
     """``force`` [N] (the drive of the other fields, before the free-space damping −k_d ẋ, which the
-    caller adds once) with the viscous fields of unknown objects along ``directions`` n_i (unit, tool →
-    object; (2,) or (m, 2)) and their ``speed_limits`` v_lim,i [m/s] (scalar or (m,)), all at once:
+    caller adds once) with the viscous fields of the objects the tool is slowed towards (unknown ones,
+    unexplained surface, operable ones not in contact) along ``directions`` n_i (unit, tool → object;
+    (2,) or (m, 2)) and their ``speed_limits`` v_lim,i [m/s] (scalar or (m,)), all at once:
 
     - each n_i the drive pushes along, f_i = force·n_i > 0, is cut to c_i = min(f_i, max(D_max v_lim,i,
       touch_force)) and its damping raised from k_d to the critical D_i = max(k_d, c_i / v_lim,i) ≤ D_max

@@ -12,9 +12,9 @@ away (a flickering contact restarts Δx), F₀ + F₁ = F_safe. k_l e_⊥ holds 
 through its start (a round tool slides round a small object otherwise) and b ẋ gives the arm a
 speed limit (impedance mode has no planar damping of its own); above v_max along n the damping is
 D_max's: an object that slides away or slips off would let F/b (12 cm/s) build up, and the tool hit
-it, or the next one, at that speed (a 40 N impact measured in the cabinet scenario). The planned state reported as k*
-is the tool position plus the command's push, k* = x + F*·n n / k_g: the point whose attraction
-would give it. Why f = 0.5 Hz, slow: the skin measures the force on the object, including its
+it, or the next one, at that speed (a 40 N impact measured in the cabinet scenario). The planned
+state reported as k* is the tool position plus the command's push, k* = x + F*·n n / k_g: the
+point whose attraction would give it. Why f = 0.5 Hz, slow: the skin measures the force on the object, including its
 inertia m ẍ = −m ω² Δx, which the regression would read as K − m ω² (2 N/m for 0.2 kg, 4 % of the
 softest K); Δx and ẋ are in quadrature, so K and D are separable (``sim/probing.py`` measures it).
 """

@@ -26,10 +26,10 @@ it, and may be dropped and found again under a new id (the tracker evicts a trac
 in); the model then moves to the track the contact is on now, if that one has none of its own.
 The contact also says where the touched object is: tangent to the probe at the contact point p, its
 centre at p + r n (r its radius, n the push direction: the normal at the contact when the episode
-began, which the probe's lateral hold keeps). The objects path moves the track there (``ObjectTracker.move``) before
-its next update: a pushed object's proximity points show the arm only the face it pushes, and a
-circle refitted from them lags it, or collapses onto the probe and is evicted, while the planner
-needs the object it pushes where it is.
+began, which the probe's lateral hold keeps). The objects path moves the track there
+(``ObjectTracker.move``) before its next update: a pushed object's proximity points show the arm
+only the face it pushes, and a circle refitted from them lags it, or collapses onto the probe and
+is evicted, while the planner needs the object it pushes where it is.
 """
 
 from __future__ import annotations
