@@ -128,6 +128,10 @@ def test_si_values_round_trip_through_the_device_counts_within_quantisation(stre
     contacts = reading.contacts()
     assert np.array_equal(contacts.ids, layout.ids[device.force > 0])
     assert contacts.positions.shape == (contacts.ids.size, 3)
+    level = np.abs(reading.normals[:, 2]) <= np.sin(np.radians(45.0))
+    sensing = reading.sensing(np.radians(45.0))
+    assert np.array_equal(sensing.ids, layout.ids[(device.force > 0) | (finite & level)])
+    assert (finite & ~level).any() and (finite & level).any(), "steep rays seeing something are left out, level ones kept"
 
 
 def test_stamps_are_the_sensed_time_through_the_device_offset_and_drift(stream, layout, calibration):

@@ -6,8 +6,9 @@ at the sensed stamp, forward kinematics) and publishes from that thread, so the 
 latency is not bounded by an executor timer:
 
     /skin/taxels     imp_msgs/TaxelArray, every frame: all taxels, stamped when sensed
-    /skin/contacts   imp_msgs/TaxelArray, every frame: the taxels in contact or with an object near
-                     (CONTACT or NEAR bit, possibly none; a tenth of the layout): the planner's fast
+    /skin/contacts   imp_msgs/TaxelArray, every frame: the taxels in contact, and those with an
+                     object near along a ray the planner uses (NEAR bit, within the surface points'
+                     MAX_RAY_SLOPE of horizontal; possibly none, ~10 of 215): the planner's fast
                      path, its contact and the surface no object explains yet
 
 While the device is stale (no reading for ``stale_timeout`` s of steady time) a 10 Hz steady timer
@@ -66,6 +67,7 @@ from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layo
 from imp_ros.core.skin.protocol import START
 from imp_ros.core.skin.taxel_kinematics import KinematicsError
 from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
+from imp_ros.core.understanding.proximity_points import MAX_RAY_SLOPE
 from imp_ros.drivers.tacsuit_transport import SerialTransport, Transport, TransportError, UdpTransport
 from imp_ros.nodes.conversions import diagnostics, to_seconds
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
@@ -210,7 +212,7 @@ class DriverBridgeNode(Node):
             for reading in readings:
                 if reading is not None:
                     self.taxels_pub.publish(to_msg(reading, self.stream.joint_names))
-                    self.contacts_pub.publish(to_msg(reading.sensing(), self.stream.joint_names))
+                    self.contacts_pub.publish(to_msg(reading.sensing(MAX_RAY_SLOPE), self.stream.joint_names))
                     self.stream.record_latency(time.monotonic() - steady)
 
     def _lockstep_arrival(self, datagram: bytes, clock: float) -> float:

@@ -1,8 +1,8 @@
 # Calibrated e-skin taxels in the world frame: one frame sensed by the skin controller.
 # Published by the driver bridge on /skin/taxels (every taxel of the layout) and /skin/contacts
-# (the taxels in contact or with an object near: CONTACT or NEAR bit). Per-taxel values are flat
-# arrays in the same taxel order (arrays of nested messages are slow to fill in Python); taxel i's
-# position is positions[3i:3i+3].
+# (the taxels in contact, CONTACT bit, and those with an object near along a level ray, NEAR bit).
+# Per-taxel values are flat arrays in the same taxel order (arrays of nested messages are slow to
+# fill in Python); taxel i's position is positions[3i:3i+3].
 std_msgs/Header header   # stamp: when the frame was SENSED (device clock mapped to ROS time); frame_id: world
 
 uint8 VALID = 1          # status bit: the reading is usable (in range, no sensor fault)

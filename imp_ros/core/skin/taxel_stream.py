@@ -122,9 +122,12 @@ class TaxelReading:
         """The taxels with the CONTACT bit (possibly none)."""
         return self.subset((self.status & STATUS_CONTACT) != 0)
 
-    def sensing(self) -> TaxelReading:
-        """The taxels with the CONTACT or the NEAR bit: all that feel or see something (possibly none)."""
-        return self.subset((self.status & (STATUS_CONTACT | STATUS_NEAR)) != 0)
+    def sensing(self, max_ray_slope: float) -> TaxelReading:
+        """The taxels with the CONTACT bit, and those with the NEAR bit whose ray is within ``max_ray_slope``
+        [rad] of horizontal (a steeper one sees the table or an object's top, no side of it): all that
+        feel or see something beside the arm (possibly none)."""
+        level = np.abs(self.normals[:, 2]) <= math.sin(max_ray_slope)
+        return self.subset(((self.status & STATUS_CONTACT) != 0) | (((self.status & STATUS_NEAR) != 0) & level))
 
 
 @dataclass
