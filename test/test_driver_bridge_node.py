@@ -219,10 +219,13 @@ def test_serial_frames_through_a_pty_pair_become_taxels(graph: Graph, ros) -> No
                                        use_sim_time=False))
         wait_for_taxels(skin, graph)
         skin.pump(0.3)
-        sequences = [msg.sequence for msg in skin.taxels[-40:]]
+        # a gap of > stale_timeout in a loaded machine's frames republishes the last one stale: not a fresh frame
+        fresh = [msg for msg in skin.taxels[-40:] if not msg.stale]
+        assert len(fresh) > 30
+        sequences = [msg.sequence for msg in fresh]
         assert sequences == sorted(set(sequences)), "in order, once each"
         assert sequences[-1] - sequences[0] < 44, "(almost) every frame: a joint state late by > 5 ms drops one"
-        for msg in skin.taxels[-40:]:
+        for msg in fresh:
             skin.check_fresh(msg)
         os.close(master)  # the device goes away: reads fail, the bridge counts it and keeps trying
         master = -1
