@@ -110,6 +110,13 @@ class Skin:
         wait_until(future.done, 10, lambda: self.pump(0.02), "the tare service to answer")
         return future.result()
 
+    def recent_fresh(self, count: int) -> list[TaxelArray]:
+        """The fresh ones of the last ``count`` TaxelArrays (most of them): a gap in a loaded machine's frames
+        longer than stale_timeout republishes the last frame stale, with its sequence, by design."""
+        fresh = [msg for msg in self.taxels[-count:] if not msg.stale]
+        assert len(fresh) > 0.75 * count, f"{count - len(fresh)} of the last {count} TaxelArrays stale"
+        return fresh
+
     def check_fresh(self, msg: TaxelArray) -> None:
         """Stamp, values and positions of one /skin/taxels message against what was sent."""
         assert not msg.stale and msg.header.frame_id == "world"
@@ -151,9 +158,9 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
         bridge = graph.start(node_spec("driver_bridge", udp_port=port, use_sim_time=False))
         wait_for_taxels(skin, graph)
         skin.pump(0.5)
-        for msg in skin.taxels[-50:]:
+        for msg in skin.recent_fresh(50):
             skin.check_fresh(msg)
-        assert all(list(c.ids) == [skin.layout.ids[PRESSED]] for c in skin.contacts[-50:])
+        assert all(list(c.ids) == [skin.layout.ids[PRESSED]] for c in skin.contacts[-50:] if not c.stale)
 
         refused = skin.tare()
         assert not refused.success and "touched" in refused.message and str(skin.layout.ids[PRESSED]) in refused.message
@@ -180,7 +187,7 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
         received = len(skin.taxels)
         skin.pump(0.5)
         assert len(skin.taxels) > received + 50, "the stream goes on after the bad frames"
-        for msg in skin.taxels[-20:]:
+        for msg in skin.recent_fresh(20):
             skin.check_fresh(msg)
         wait_until(lambda: skin.level == DiagnosticStatus.OK, 5, lambda: skin.pump(0.05), "diagnostics OK again")
         latency_p99 = float(skin.diagnostics["latency_p99_ms"])
@@ -219,9 +226,7 @@ def test_serial_frames_through_a_pty_pair_become_taxels(graph: Graph, ros) -> No
                                        use_sim_time=False))
         wait_for_taxels(skin, graph)
         skin.pump(0.3)
-        # a gap of > stale_timeout in a loaded machine's frames republishes the last one stale: not a fresh frame
-        fresh = [msg for msg in skin.taxels[-40:] if not msg.stale]
-        assert len(fresh) > 30
+        fresh = skin.recent_fresh(40)
         sequences = [msg.sequence for msg in fresh]
         assert sequences == sorted(set(sequences)), "in order, once each"
         assert sequences[-1] - sequences[0] < 44, "(almost) every frame: a joint state late by > 5 ms drops one"
