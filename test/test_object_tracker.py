@@ -56,6 +56,18 @@ def test_two_objects_close_together_stay_two_circles(gap):
         assert abs(track.radius - radius) < 0.01, (track, radius)
 
 
+def test_an_object_seen_by_many_taxels_at_once_is_found():
+    """A batch of readings handed over as one update can hold more points than a cluster is fitted on:
+    its sample must still span the readings that support it (the newest alone were one reading)."""
+    rng = np.random.default_rng(4)
+    centre, radius = np.array([0.42, 0.08]), 0.035
+    params = TrackerParams()
+    count = params.discovery_points + 20
+    tracks = run(ObjectTracker(params), [sighting(rng, centre, radius, np.pi, 0.8, count) for _ in range(6)])
+    assert len(tracks) == 1
+    assert np.linalg.norm(tracks[0].centre - centre) < 0.01 and abs(tracks[0].radius - radius) < 0.01
+
+
 def test_a_flickering_taxel_and_scattered_noise_never_make_an_object():
     rng = np.random.default_rng(1)
     tracker = ObjectTracker()

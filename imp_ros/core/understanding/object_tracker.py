@@ -31,7 +31,9 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
    counted in ``inside``.
 3. discovery: unexplained points are kept ``pending_time`` [s]; once ``min_points`` new ones have
    come, the clusters (``clusters``: gap ``cluster_gap`` [m]) that received any are fitted (on
-   their newest ``discovery_points``: a surface that is not a circle, a wall, costs no more), and a
+   ``discovery_points`` of their points spread evenly over the readings: a surface that is not a
+   circle, a wall, costs no more; the newest alone could all come from one reading, as many points
+   as a reading near two objects gives, and never have the readings' support), and a
    circle whose radius is inside the prior's bounds (not on one: ``on_bound``) and whose inliers
    number ≥ ``min_points``, two or more from each of ≥ ``min_readings`` readings, and whose disc
    does not overlap the robot's (``keep_out``: the probe, by more than the gate) becomes a new track (a flickering taxel, stray points, a lone reading never do; the
@@ -81,7 +83,7 @@ class TrackerParams:
     min_readings: int = 3  # readings that gave two or more of them
     pending_time: float = 1.0  # s, unexplained points are kept this long
     pending_points: int = 1000  # and at most this many (the newest)
-    discovery_points: int = 150  # a cluster is fitted on its newest this many points
+    discovery_points: int = 150  # a cluster is fitted on this many of its points, spread over its readings
     memory_points: int = 400  # points kept per track (the newest)
     memory_decay: float = 2.0  # s, τ of the point weights
     refit_points: int = 20  # a track is refitted once it has this many new points
@@ -363,7 +365,7 @@ class ObjectTracker:
         labels = clusters(pending.points, params.cluster_gap)
         claimed = np.zeros(len(labels), dtype=bool)
         for label in np.unique(labels[pending.readings > self._examined]):
-            members = np.flatnonzero(labels == label)[-params.discovery_points:]  # the newest
+            members = evenly(np.flatnonzero(labels == label), params.discovery_points)
             if not self._supported(pending.readings[members]):
                 continue
             fit = fit_circle(pending.points[members], params=params.fit)
@@ -454,6 +456,13 @@ def outline_shift(points: np.ndarray, fresh: np.ndarray, centre: np.ndarray, rad
     if overlap.sum() < 3:
         return 0.0
     return float(np.median(residual[fresh]) - np.median(residual[overlap]))
+
+
+def evenly(indices: np.ndarray, count: int) -> np.ndarray:
+    """At most ``count`` of the (time-ordered) ``indices``, evenly spaced from the first to the last."""
+    if len(indices) <= count:
+        return indices
+    return indices[np.linspace(0, len(indices) - 1, count).round().astype(int)]
 
 
 def bearing(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
