@@ -13,9 +13,10 @@ from imp_ros.core.planning.belief import ObjectBelief
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
 from imp_ros.sim.closed_loop import LoopTrace
-from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, judge, run_trial
+from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, TrialVerdict, judge, run_trials
 
 ROBOT = load_robot_config()
+SHIPPED = ("movable_on_line", "fixed_on_line", "elastic_on_line", "wall_with_gap", "cabinet")
 
 
 def shipped(name: str):
@@ -69,12 +70,28 @@ def test_a_clean_run_passes_and_its_free_space_grows_when_the_door_is_pushed_awa
     assert verdict.free_space["growth_percent"] > 0.0
 
 
-@pytest.mark.parametrize("name", ["movable_on_line", "fixed_on_line", "elastic_on_line", "wall_with_gap", "cabinet"])
-def test_every_shipped_clutter_scenario_is_solved_by_touch_in_process(name):
-    verdict = run_trial(shipped(name))
+@pytest.fixture(scope="module")
+def shipped_verdicts() -> dict[str, TrialVerdict]:
+    """Every shipped clutter scenario's verdict, run on two worker processes."""
+    return dict(zip(SHIPPED, run_trials([shipped(name) for name in SHIPPED], workers=2)))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_clutter_scenario_is_solved_by_touch_in_process(name, shipped_verdicts):
+    verdict = shipped_verdicts[name]
     assert verdict.passed, verdict.failures()
     touched = [o for o in verdict.objects if o.touched]
     assert touched, "an object is on the way"
     assert all(o.displacement > 0.01 for o in touched if o.kind == "movable")
     if name == "cabinet":
         assert verdict.free_space["growth_percent"] > 0.0, verdict.free_space
+
+
+def test_trials_on_worker_processes_give_the_verdicts_of_one_process_in_order():
+    scenarios = [shipped("fixed_on_line"), shipped("movable_on_line")]
+    alone = list(run_trials(scenarios, time_limit=3.0, workers=1))
+    pooled = list(run_trials(scenarios, time_limit=3.0, workers=2))
+    assert [v.scenario for v in pooled] == ["fixed_on_line", "movable_on_line"]
+    assert repr(pooled) == repr(alone), "bit for bit (repr: a target not reached is NaN)"
+    with pytest.raises(ValueError, match="workers"):
+        list(run_trials(scenarios, workers=0))

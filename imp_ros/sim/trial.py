@@ -12,14 +12,20 @@ planner's response (push or go round); the summary keeps the finer class. Only t
 and displacement: an object the tool never met need not be understood. A fixed object "untouched
 after the probe" has one contact episode. The free-motion space before and after (the summary's
 ``free_space`` entry: the table area the tool can reach, from the true poses) and its growth [%]
-come with the verdict. ``python -m imp_ros.sim.trial [--seeds A-B] [NAME ...]``
-prints the verdicts of shipped or random scenarios.
+come with the verdict. ``run_trials`` runs many trials on worker processes (each trial is
+single-threaded and deterministic: the same verdicts on any number of workers).
+``python -m imp_ros.sim.trial [--seeds A-B] [--workers N] [NAME ...]`` prints the verdicts of
+shipped or random scenarios.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
+import os
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -142,6 +148,28 @@ def run_trial(scenario: Scenario, params: LoopParams = LoopParams(), time_limit:
     return judge(scenario, run_closed_loop(scenario, params, time_limit, seed))
 
 
+def _run_one(job: tuple[Scenario, float | None]) -> TrialVerdict:
+    """``run_trial`` on one (scenario, time limit), for a worker process."""
+    scenario, time_limit = job
+    return run_trial(scenario, time_limit=time_limit)
+
+
+def run_trials(scenarios: Sequence[Scenario], time_limit: float | None = None,
+               workers: int | None = None) -> Iterator[TrialVerdict]:
+    """The verdicts of ``scenarios``, in their order as each is ready, run on ``workers`` processes
+    (default: one per core; 1: in this process). Workers are spawned, not forked: the caller may
+    hold threads (rclpy) or a physics client."""
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if workers < 1:
+        raise ValueError(f"workers: expected >= 1, got {workers}")
+    jobs = [(scenario, time_limit) for scenario in scenarios]
+    if workers == 1 or len(jobs) <= 1:
+        yield from map(_run_one, jobs)
+        return
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield from pool.map(_run_one, jobs)
+
+
 def describe(verdict: TrialVerdict) -> str:
     """One line per trial, then one per touched object."""
     growth = verdict.free_space["growth_percent"]
@@ -159,6 +187,7 @@ def main() -> None:
     parser.add_argument("names", nargs="*", help="shipped scenarios (config/scenarios)")
     parser.add_argument("--seeds", default="", help="random layouts A-B (inclusive)")
     parser.add_argument("--time-limit", type=float, default=None, help="s, per trial (default: the scenario's)")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     args = parser.parse_args()
     config = load_robot_config()
     scenarios = [load_scenario(paths.scenario_path(n), config.reach) for n in args.names]
@@ -171,9 +200,9 @@ def main() -> None:
             else:
                 print(f"{scenario.name}: no solution, skipped")
     verdicts = []
-    for scenario in scenarios:
-        verdicts.append(run_trial(scenario, time_limit=args.time_limit))
-        print(describe(verdicts[-1]), flush=True)
+    for verdict in run_trials(scenarios, args.time_limit, args.workers):
+        verdicts.append(verdict)
+        print(describe(verdict), flush=True)
     print(f"{sum(v.passed for v in verdicts)} of {len(verdicts)} passed")
 
 
