@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from imp_ros.core.understanding.circle_fit import CircleFit
 from imp_ros.core.understanding.object_tracker import (ObjectTracker, TrackerError, TrackerParams, UnknownTrackError,
-                                                       clusters, spread)
+                                                       _TrackState, clusters, spread)
 
 NOISE = 0.0005  # m
 PERIOD = 0.01  # s between readings
@@ -253,3 +254,31 @@ def test_a_track_moved_by_the_caller_keeps_its_radius_and_only_the_points_on_its
         tracker.move(track.id, np.array([np.nan, 0.0]))
     with pytest.raises(UnknownTrackError):
         tracker.move(track.id + 1, pushed)
+
+
+def spot(rng: np.random.Generator, centre: np.ndarray, radius: float, bearing: float, count: int) -> np.ndarray:
+    """Points of one 1.6 mm spot of the outline at ``bearing`` [rad], along a segment tilted 50° from its
+    tangent (what the arm saw of a pushed object in random_15), 0.4 mm of noise across it."""
+    at = centre + radius * np.array([np.cos(bearing), np.sin(bearing)])
+    along = bearing + np.pi / 2 + np.radians(50.0)
+    t = rng.uniform(-0.0008, 0.0008, count)
+    across = rng.normal(0.0, 0.0004, count)
+    return (at + t[:, None] * np.array([np.cos(along), np.sin(along)])
+            + across[:, None] * np.array([np.cos(bearing), np.sin(bearing)]))
+
+
+def test_a_circle_seen_as_one_spot_does_not_turn_about_it():
+    """One spot of an outline does not place the centre: a circle of the same size through it may turn
+    about it. The track keeps its circle (in random_15 it turned 6 cm onto the fixed neighbour, the
+    merge folded that one in, and it was pushed as the movable object it took the status of)."""
+    rng = np.random.default_rng(13)
+    centre, radius = np.array([0.503, -0.035]), 0.05
+    held = CircleFit(centre=centre.copy(), radius=radius, centre_std=0.03, radius_std=0.03, rms_residual=0.0004,
+                     arc_span=0.05, inliers=np.ones(400, dtype=bool))  # a spot's circle: held by the radius prior
+    tracker = ObjectTracker()
+    tracker._tracks[1] = _TrackState(1, held, spot(rng, centre, radius, np.radians(-116.0), 400),
+                                     np.linspace(7.4, 8.34, 400), 0.0, 8.34)
+    tracker._next_id = 2
+    for k in range(10):
+        (track,) = tracker.update(8.39 + 0.05 * k, spot(rng, centre, radius, np.radians(-116.0), 22))
+    assert np.linalg.norm(track.centre - centre) < 0.002 and track.radius == pytest.approx(radius, abs=0.002)

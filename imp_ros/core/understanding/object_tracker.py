@@ -26,6 +26,15 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
    and that circle, and the radius stays held until an outline of ``release_span`` [rad] is seen
    again (a pushed object shows the arm a short arc at the contact). New points at bearings not
    seen before only extend the outline.
+   A refit is not taken, and the track keeps its last circle, when its inliers span less than
+   ``min_arc`` [rad] of outline, or its radius sits on a bound of the prior or cannot be told from
+   one (``on_bound``). A short arc does not place the centre: a circle of its size through one
+   spot can turn about it, and only noise says where (an object seen as one spot for a second,
+   its memory all of that spot, had its circle turned 6 cm about it onto its neighbour, which the
+   merge then folded into it: the fixed neighbour took the pushed object's status and was pushed
+   at 21 N in random_15). A radius on a bound is no object's outline (the probe's own, traced by
+   the points near a contact), and one held only by the prior (radius_std near its spread) says
+   the points did not determine the circle.
    New points that are not inliers of the refit are unexplained again (a neighbour's point that
    fell within the gate); those deeper inside a disc than the gate (its top, noise) are dropped,
    counted in ``inside``.
@@ -93,11 +102,12 @@ class TrackerParams:
     held_radius: float = 0.002  # m, spread of the radius prior while it moves (its size does not change)
     moved_support: float = 0.8  # share of the fresh points a moved circle must explain
     release_span: float = np.pi / 2  # rad of outline that frees a held radius
+    min_arc: float = 0.3  # rad of outline a refit needs to move the circle
     fit: FitParams = FitParams()
 
     def __post_init__(self) -> None:
         for name in ("gate", "cluster_gap", "pending_time", "memory_decay", "spot", "motion_threshold",
-                     "known_radius", "held_radius", "moved_support", "release_span"):
+                     "known_radius", "held_radius", "moved_support", "release_span", "min_arc"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise TrackerError(f"{name}: expected a finite value > 0, got {getattr(self, name)!r}")
         for name in ("min_points", "min_readings", "pending_points", "discovery_points", "memory_points",
@@ -320,6 +330,8 @@ class ObjectTracker:
             fit = fit_circle(track.points, weights, params, start=(track.fit.centre, track.fit.radius))
             if fit is None:  # the last circle was poor: a fresh consensus
                 fit = fit_circle(track.points, weights, params)
+            if fit is not None and (fit.arc_span < self.params.min_arc or on_bound(fit, params.prior)):
+                fit = None  # the centre not placed by the points, or no object's outline: the last circle stays
             if fit is not None and (not track.holding or fit.arc_span >= self.params.release_span):
                 track.size, track.holding = fit.radius, False
         if fit is None:
