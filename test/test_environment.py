@@ -3,6 +3,7 @@ belongs to, and how an object's pairs become its contact model and class."""
 
 from __future__ import annotations
 
+import math
 import queue
 import threading
 import time
@@ -11,8 +12,8 @@ import numpy as np
 import pytest
 
 from imp_ros.core.understanding.classification import ClassifierParams
-from imp_ros.core.understanding.contact_pairs import ContactPair
-from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
+from imp_ros.core.understanding.contact_pairs import ContactPair, ContactPairBuilder, PairParams
+from imp_ros.core.skin.taxel_stream import STATUS_CONTACT, STATUS_VALID, StreamParams, TaxelReading, TaxelStream
 from imp_ros.core.understanding.environment import EnvironmentModel, ObjectBatch, ObjectContactModel, nearest_object
 from imp_ros.core.understanding.estimation import RecursiveEstimator
 from imp_ros.core.understanding.object_tracker import Track
@@ -205,3 +206,61 @@ def test_an_object_that_gave_way_is_not_fixed_when_it_jams_later():
     for k in range(200):
         fixed.add(pair(0.005 * k, 0.0, 0.0, 6.0), ClassifierParams())
     assert fixed.label == "fixed"
+
+
+# --- a contact that turns: the probe sliding round the object -----------------------------------------
+def one_taxel_reading(stamp: float, layout, bearing: float, force: float = 3.0) -> TaxelReading:
+    """A reading of one probe-side taxel pressed with ``force`` [N], its outward normal at ``bearing`` [rad]
+    in the table plane (the object it presses lies that way), 2 cm from the probe's axis at (0.4, 0)."""
+    row = int(np.flatnonzero(np.array(layout.links) == "tool")[0])
+    normal = np.array([[math.cos(bearing), math.sin(bearing), 0.0]])
+    position = np.array([[0.4, 0.0, 0.05]]) + 0.02 * normal
+    return TaxelReading(stamp, 0, layout.ids[[row]], position, normal, np.full(1, np.inf), np.array([force]),
+                        np.array([STATUS_VALID | STATUS_CONTACT], dtype=np.uint8), False)
+
+
+def test_a_contact_whose_normal_turns_past_max_turn_marks_the_rest_of_its_episode_turned(robot_setup):
+    """The probe sliding round an object: its pairs along the first push direction fit no model. A
+    neighbouring taxel's share (within the ring's 22.5° pitch) is no turn; 45° is, to the episode's end."""
+    builder = ContactPairBuilder(robot_setup.robot, robot_setup.layout, 0.0, PairParams())
+    q = np.zeros(6)
+    bearings = [0.0] * 4 + [math.radians(22.5)] * 3 + [math.radians(45.0)] * 3 + [0.0] * 2
+    pairs = [builder.update(one_taxel_reading(0.005 * (k + 1), robot_setup.layout, b), q, q)
+             for k, b in enumerate(bearings)]
+    made = [p for p in pairs if p is not None]
+    assert len(made) == len(bearings) - 2 and len({p.episode for p in made}) == 1
+    assert [p.turned for p in made] == [False] * 5 + [True] * 5
+    np.testing.assert_allclose(made[5].normal, [math.cos(math.radians(45.0)), math.sin(math.radians(45.0))])
+    np.testing.assert_allclose(made[5].direction, [1.0, 0.0], atol=1e-12)
+    assert builder.counters.turned == 1
+
+
+def test_a_turned_contact_is_not_folded_into_the_model_but_still_places_its_object(robot_setup):
+    """A turned pair keeps its episode's model and moves the track along its own contact normal n_c
+    (centre p + r n_c: the probe at the object's side), but the estimator does not take it."""
+    model = EnvironmentModel(robot_setup.robot, robot_setup.layout)
+    model._tracks = [track(4, 0.5, 0.0, 0.04)]
+    side = np.array([0.0, -1.0])  # contact on the object's -y side, pressing +y
+    pairs = iter([ContactPair(0.005, 0.0, 0.01, 2.0, np.array([0.46, 0.0]), np.array([1.0, 0.0]), 0),
+                  ContactPair(0.010, 0.001, 0.01, 2.0, np.array([0.5, -0.04]), np.array([1.0, 0.0]), 0,
+                              -side, turned=True)])
+    model.pairs.update = lambda *_: next(pairs)
+    first = model.update_contact(None, None, None)
+    assert first.object_id == 4 and first.estimator.pairs == 1
+    turned = model.update_contact(None, None, None)
+    assert turned is first and first.estimator.pairs == 1 and model.counters.turned_pairs == 1
+    np.testing.assert_allclose(model._touched[4], [0.5, 0.0], atol=1e-12)  # not 4 cm along +x, over the probe
+
+
+def test_the_class_compares_the_spring_with_the_force_of_the_same_press():
+    """A spring pressed 2.5 cm to 10 N, then pressed again 4 mm: elastic both times (the second press's
+    K·span = 1.6 N is its own force, not half of the first press's 10 N)."""
+    model = ObjectContactModel(3, RecursiveEstimator())
+    for episode, depth in ((0, 0.025), (1, 0.004)):
+        t = np.linspace(0.0, 1.0, 200)
+        dx = depth * t + 0.0005 * np.sin(20.0 * t)
+        v = depth + 0.01 * np.cos(20.0 * t)
+        for ti, d, vi in zip(t, dx, v):
+            model.add(pair(episode + ti, d, vi, 400.0 * d + 5.0 * vi, episode), ClassifierParams())
+        assert model.label == "elastic", f"press {episode}"
+    assert model.peak_force > 9.0 and model.episode_peak < 2.5

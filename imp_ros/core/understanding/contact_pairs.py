@@ -40,6 +40,16 @@ Bad data is rejected and counted (``PairCounters``), never folded into a pair:
 - flicker: pairs start after ``confirm_readings`` consecutive usable contact readings (a miss before
   that ends the episode, counted in ``flickers``); once confirmed, more than ``max_gap`` readings in a
   row without a usable contact end it (the next episode restarts Δx).
+
+A contact that turns: each pair also carries the reading's own contact normal (``normal``, the
+force-weighted horizontal normal of its contact taxels: on a round object it points at the centre).
+Once it has turned more than ``max_turn`` from n, the probe is sliding round the object (a spring
+pushed past its hold gives way sideways, a pushed object slides off the tool): Δx along n no
+longer compresses anything and F·n is a shrinking share of the force (negative past 90°). The
+episode's pairs from then on are marked ``turned`` (for the rest of the episode, counted in
+``turned``): they still say where the contact is, but they fit no model along n. ``max_turn``
+(30°) is above the probe ring's taxel pitch (22.5°), so a contact shared with the next taxel is
+not a turn.
 """
 
 from __future__ import annotations
@@ -61,7 +71,9 @@ REJECTIONS = ("nonfinite", "stale", "out_of_order", "table", "ambiguous", "uncon
 class ContactPair:
     """One ψ(t): stamp [s], displacement Δx [m], velocity ẋ [m/s], force F [N] along ``direction``;
     ``point`` (2,) [m] the contact point in the table plane, ``direction`` (2,) the unit push direction n;
-    ``episode``: the number of its contact episode (Δx restarts with each)."""
+    ``episode``: the number of its contact episode (Δx restarts with each); ``normal`` (2,) the unit
+    contact normal of this reading (None: take n); ``turned``: the episode's normal has turned more
+    than ``max_turn`` from n (module docstring), its pairs fit no model along n."""
 
     stamp: float
     displacement: float
@@ -70,6 +82,8 @@ class ContactPair:
     point: np.ndarray
     direction: np.ndarray
     episode: int
+    normal: np.ndarray | None = None
+    turned: bool = False
 
 
 @dataclass(frozen=True)
@@ -82,6 +96,7 @@ class PairParams:
     table_normal_z: float = 0.7  # a normal with n_z < −0.7 (within 45° of straight down) faces the table
     cluster_separation: float = 0.03  # m, largest table-plane spread of one contact
     max_normal_angle: float = math.radians(60.0)  # rad, largest angle between two contact taxels' normals
+    max_turn: float = math.radians(30.0)  # rad, the contact normal's turn from n after which pairs are ``turned``
 
     def __post_init__(self) -> None:
         if self.confirm_readings < 1 or self.max_gap < 0:
@@ -97,6 +112,7 @@ class PairCounters:
     no_contact: int = 0
     episodes: int = 0  # contact episodes begun
     flickers: int = 0  # episodes that ended before they were confirmed
+    turned: int = 0  # confirmed episodes whose contact normal turned more than max_turn from n
     rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECTIONS, 0))
 
 
@@ -112,6 +128,7 @@ class _Episode:
     readings: int = 1
     gap: int = 0
     direction: np.ndarray | None = None  # (2,) n, fixed at confirmation
+    turned: bool = False  # the contact normal has turned more than max_turn from n since
 
 
 def horizontal_unit(vectors: np.ndarray) -> np.ndarray:
@@ -182,17 +199,23 @@ class ContactPairBuilder:
         v = np.asarray(joint_velocities, dtype=float)
         weights = contact.force / contact.force.sum()
         centroid = weights @ contact.positions
-        episode = self._continue(contact, centroid, weights @ horizontal_unit(contact.normals), q)
+        normal = weights @ horizontal_unit(contact.normals)
+        episode = self._continue(contact, centroid, normal, q)
         if episode.direction is None:
             self.counters.rejected["unconfirmed"] += 1
             self.last_rejection = "unconfirmed"
             return None
         n = episode.direction
+        length = float(np.linalg.norm(normal))
+        normal = normal / length if length > 1e-9 else n.copy()
+        if not episode.turned and float(normal @ n) < math.cos(self.params.max_turn):
+            episode.turned = True
+            self.counters.turned += 1
         point, velocity = material_point_motion(self.robot, self._data, episode.frame, q, v, episode.local)
         force = float(contact.force @ (horizontal_unit(contact.normals) @ n))
         self.counters.pairs += 1
         return ContactPair(reading.stamp, float((point - episode.origin)[:2] @ n), float(velocity[:2] @ n),
-                           force, centroid[:2].copy(), n.copy(), self.counters.episodes)
+                           force, centroid[:2].copy(), n.copy(), self.counters.episodes, normal, episode.turned)
 
     def _rejection(self, reading: TaxelReading, contact: TaxelReading, q: np.ndarray, v: np.ndarray) -> str | None:
         values = (np.asarray(q, dtype=float), np.asarray(v, dtype=float), contact.positions, contact.normals,

@@ -8,12 +8,14 @@ Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [ra
 2. contact: the reading's contact taxels give a stimulus–response pair ψ = [Δx, ẋ, F]
    (``contact_pairs.ContactPairBuilder``, eqs. 5–8), assigned to the object whose circle is
    nearest to the contact point (within ``assign_distance`` of its outline; else counted
-   ``unassigned``: a contact with something not seen yet is not folded into any model);
+   ``unassigned``: a contact with something not seen yet is not folded into any model, nor is
+   the turned contact of an episode no model took);
 3. model: the object's recursive least squares (``estimation.RecursiveEstimator``, eqs. 9–15)
-   takes every pair and, every ``estimate_every`` pairs (a solve costs ~15 updates), gives
-   θ = [K, D, C] with its covariance, J1 and confidence σ; with the peak force and the
-   contact point's displacement span of its contact episode, ``classification.classify`` names it
-   unknown, fixed, movable or elastic, and the track is marked inoperable (fixed) or operable.
+   takes every pair but those of a turned contact (below) and, every ``estimate_every`` pairs (a
+   solve costs ~15 updates), gives θ = [K, D, C] with its covariance, J1 and confidence σ; with
+   the peak force and the contact point's displacement span of its contact episode (both of the
+   one press), ``classification.classify`` names it unknown, fixed, movable or elastic, and the
+   track is marked inoperable (fixed) or operable.
 
 A class once found stays until another one is: the pairs of a push after the probe (the object
 sliding off the tool, a spring pushed past its hold) fit no contact model, and σ falls with them.
@@ -24,9 +26,14 @@ elastic object (back at rest when released) and a movable one (K ≈ 0) both all
 episode the pairs stay with the model of its first assigned pair: a pushed object's circle lags
 it, and may be dropped and found again under a new id (the tracker evicts a track the probe stands
 in); the model then moves to the track the contact is on now, if that one has none of its own.
+A contact that has turned (``ContactPair.turned``: the probe slides round the object, its normal
+more than ``PairParams.max_turn`` from the episode's n) still belongs to the episode's model, but
+its pairs are not folded in: along n they fit no contact model (an elastic object's spring pushed
+past its hold read as movable from them, and a sliding object's as anything).
 The contact also says where the touched object is: tangent to the probe at the contact point p, its
-centre at p + r n (r its radius, n the push direction: the normal at the contact when the episode
-began, which the probe's lateral hold keeps). The objects path moves the track there
+centre at p + r n_c (r its radius, n_c the reading's contact normal, which on a round object points
+at its centre; not the episode's n: when the probe slides round an object, p + r n put the track
+beside it, over the probe, which evicted it, again and again). The objects path moves the track there
 (``ObjectTracker.move``) before its next update: a pushed object's proximity points show the arm
 only the face it pushes, and a circle refitted from them lags it, or collapses onto the probe and
 is evicted, while the planner needs the object it pushes where it is.
@@ -77,12 +84,17 @@ class EnvironmentParams:
 
 @dataclass
 class ObjectContactModel:
-    """What the contacts with one object have shown: θ estimate, peak force, displacement span, class."""
+    """What the contacts with one object have shown: θ estimate, peak force, displacement span, class.
+
+    The class is read from θ̂ (all episodes) with the span and the peak force of the current
+    episode, the two of one press: with the peak of an earlier press, a spring pressed 2 mm again
+    had K·span far below the old 10 N and was called movable."""
 
     object_id: int
     estimator: RecursiveEstimator
     peak_force: float = 0.0  # N, the largest F of its pairs
-    episode: int = -1  # the contact episode of the span below
+    episode: int = -1  # the contact episode of the span and episode peak below
+    episode_peak: float = 0.0  # N, the largest F of the current episode
     displacement_low: float = math.inf  # m, of the current episode
     displacement_high: float = -math.inf
     label: str = "unknown"
@@ -99,13 +111,15 @@ class ObjectContactModel:
             return
         if pair.episode != self.episode:
             self.episode, self.displacement_low, self.displacement_high = pair.episode, math.inf, -math.inf
+            self.episode_peak = 0.0
         self.peak_force = max(self.peak_force, pair.force)
+        self.episode_peak = max(self.episode_peak, pair.force)
         self.displacement_low = min(self.displacement_low, pair.displacement)
         self.displacement_high = max(self.displacement_high, pair.displacement)
         if self.estimator.pairs % estimate_every:
             return
         self.estimate = self.estimator.estimate()
-        label = classify(self.estimate, self.peak_force, self.displacement_span, classifier)
+        label = classify(self.estimate, self.episode_peak, self.displacement_span, classifier)
         if label == "unknown" or (label == "fixed" and self.label in OPERABLE):
             return  # a class once found is not lost; an object seen to give way is jammed now, not fixed
         self.label = label
@@ -119,6 +133,7 @@ class EnvironmentCounters:
     surface_points: int = 0
     pairs: int = 0
     unassigned_pairs: int = 0
+    turned_pairs: int = 0  # pairs of a turned contact: they place the object, no model takes them
 
 
 @dataclass(frozen=True)
@@ -229,7 +244,7 @@ class EnvironmentModel:
                 self._statuses.pop(owner, None)
                 owner = track.id
             model = self.models[owner]
-        elif track is None:
+        elif track is None or pair.turned:
             self.counters.unassigned_pairs += 1
             return None
         else:
@@ -238,11 +253,15 @@ class EnvironmentModel:
                 model = self.models[track.id] = ObjectContactModel(
                     track.id, RecursiveEstimator(self.params.forgetting, self.params.confidence))
         self._episode = (pair.episode, model.object_id)
-        model.add(pair, self.params.classifier, self.params.estimate_every)
+        if pair.turned:
+            self.counters.turned_pairs += 1
+        else:
+            model.add(pair, self.params.classifier, self.params.estimate_every)
         self._statuses[model.object_id] = TRACK_STATUS[model.label]
         track = next((t for t in self._tracks if t.id == model.object_id), None)
         if track is not None:
-            self._touched[track.id] = pair.point + track.radius * pair.direction
+            normal = pair.direction if pair.normal is None else pair.normal
+            self._touched[track.id] = pair.point + track.radius * normal
         return model
 
     def update(self, reading: TaxelReading, joint_positions: np.ndarray, joint_velocities: np.ndarray) -> EnvironmentUpdate:
