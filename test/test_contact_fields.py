@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from imp_ros.core.planning.belief import Contact, ObjectBelief, skin_contact, unexplained_points
-from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, limit_towards, nearest_per_sector,
-                                          pushing_force, repulsive_force)
+from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, holding_off, limit_towards,
+                                          nearest_per_sector, project_onto_caps, pushing_force, repulsive_force)
 from imp_ros.core.skin.taxel_stream import STATUS_VALID, TaxelReading
-from imp_ros.core.planning.local_target import Obstacle, free, free_local_target
+from imp_ros.core.planning.local_target import Obstacle, free, free_local_target, roadmap
 from imp_ros.core.planning.planner import APPROACH, PERCEIVE, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 
@@ -247,3 +247,121 @@ def test_an_operable_object_not_in_contact_is_met_at_the_push_speed_not_at_cruis
     pushing = planner.tick(np.array([0.5, 0.0]), P.push_speed * X, 0.01, [movable],
                            Contact(np.array([0.52, 0.0]), X, 2.0, object_id=1))
     assert pushing.force[0] > out.force[0], "in contact, the push takes over"
+
+
+def test_g_star_goes_round_a_wall_of_inoperable_objects_instead_of_shuttling_along_it():
+    """Two fixed objects touching, between the tool and the target (random layout 5): measured in a
+    straight line, the ring points past either end of the wall come nearer the target in turn, and a
+    tool stepping towards g* shuttled along the wall; along the way round (the roadmap) it goes round
+    one end and reaches the target."""
+    clearance = P.tool_radius + P.clearance
+    wall = [Obstacle(np.array([0.496, -0.033]), 0.052 + clearance),
+            Obstacle(np.array([0.487, 0.086]), 0.07 + clearance)]
+    goal, tool, previous = np.array([0.643, 0.024]), np.array([0.40, -0.003]), None
+    for _ in range(300):  # 5 mm steps towards g*: 1.5 m, three times the way round
+        previous = free_local_target(tool, goal, P.energy_radius, wall, previous)
+        step = previous - tool
+        tool = tool + step * min(1.0, 0.005 / max(float(np.linalg.norm(step)), 1e-9))
+        assert all(np.linalg.norm(tool - o.centre) >= o.radius - 1e-6 for o in wall)
+    assert np.linalg.norm(tool - goal) < 0.005
+
+
+def test_the_roadmap_distance_is_the_way_round_and_infinite_where_the_target_is_shut_in():
+    disc = Obstacle(np.array([0.0, 0.0]), 0.1)
+    ways = roadmap(np.array([0.3, 0.0]), [disc])
+    seen, behind = ways.distance(np.array([[0.3, 0.2], [-0.3, 0.0]]))
+    assert seen == pytest.approx(0.2)
+    tangent = math.sqrt(0.3**2 - 0.1**2)  # the shortest way: tangent, arc, tangent
+    assert behind == pytest.approx(2 * tangent + 0.1 * (math.pi - 2 * math.acos(0.1 / 0.3)), rel=0.01)
+    ring = [Obstacle(np.array([0.3 + 0.15 * math.cos(a), 0.15 * math.sin(a)]), 0.08)
+            for a in np.arange(8) * math.pi / 4]  # discs overlapping all round the target
+    assert not np.isfinite(roadmap(np.array([0.3, 0.0]), ring).distance(np.array([[-0.3, 0.0]]))).any()
+
+
+def test_a_fixed_object_within_the_clearance_is_not_pressed_when_an_unknown_neighbours_cap_cuts_the_drive():
+    """The tool in a gap narrower than itself, against a fixed object it has probed, 2 mm from an unknown
+    one, the target past the gap (random layout 2): the cap towards the unknown object took the
+    repulsion's push off the fixed one away, and the attraction left along the cap's edge pressed the
+    tool into the fixed object with ~1 N, touching it again and again."""
+    fixed = ObjectBelief(2, np.array([0.317, 0.166]), 0.046, "fixed")
+    unknown = ObjectBelief(1, np.array([0.428, 0.166]), 0.040, "unknown")
+    tool = np.array([0.375, 0.133])
+    planner = ReactivePlanner(P, np.array([[0.316, 0.305]]), 0.005)
+    out = planner.tick(tool, np.zeros(2), 0.0, [fixed, unknown])
+    into_fixed = (fixed.centre - tool) / np.linalg.norm(fixed.centre - tool)
+    into_unknown = (unknown.centre - tool) / np.linalg.norm(unknown.centre - tool)
+    assert out.force @ into_fixed <= 1e-9, "F* never presses the fixed object"
+    assert out.force @ into_unknown <= P.touch_force + 1e-9, "nor the unknown one harder than its cap"
+    alone = holding_off(np.array([3.0, 1.0]), np.array([[1.0, 0.0], [0.0, 1.0]]))
+    np.testing.assert_allclose(alone, [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(holding_off(np.array([-3.0, 1.0]), np.array([[1.0, 0.0]])), [-3.0, 1.0])
+
+
+def test_a_drive_just_over_two_caps_is_projected_onto_their_vertex_not_onto_a_far_edge():
+    """A drive that breaks two caps by 0.05 N and is well inside a third: the projection is the vertex
+    of the two, beside the drive. Projected on the third's line too, the drive became a point inside
+    the polygon but 11 N off (random layout 4: ±16 N flipping tick by tick, the tool shaking in place)."""
+    n1, n3 = np.array([math.cos(0.5), math.sin(0.5)]), np.array([math.cos(-0.5), math.sin(-0.5)])
+    force = np.array([1.0, 0.0])
+    directions = np.array([n1, [-1.0, 0.0], n3])
+    bounds = np.array([force @ n1 - 0.05, 10.0, force @ n3 - 0.05])
+    out = project_onto_caps(force, directions, bounds)
+    assert np.all(directions @ out <= bounds + 1e-9)
+    np.testing.assert_allclose(out, np.linalg.solve(directions[[0, 2]], bounds[[0, 2]]), atol=1e-9)
+    assert np.linalg.norm(out - force) < 0.1
+
+
+def test_a_probe_that_times_out_leaves_whatever_it_pressed_inoperable_under_any_id():
+    """Random layout 15: the probed object's track merged into a movable neighbour's, the contact was
+    assigned to the merged track (movable), the probe pressed on for max_time; the planner then
+    pushed the fixed object as movable and met it again at the push speed (21 N)."""
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    tool = np.array([0.50, 0.0])
+    merged = post("movable", stiffness=0.0, damping=5.0, constant_force=2.0)  # id 1
+    probed = ObjectBelief(2, np.array([0.56, 0.0]), 0.04, "unknown")
+    planner.tick(tool, np.zeros(2), 0.0, [probed], Contact(np.array([0.52, 0.0]), X, 1.0, object_id=2))
+    for t in np.arange(0.1, P.probing.max_time + 0.5, 0.1):  # the track of 2 is gone: the contact is on 1
+        out = planner.tick(tool, np.zeros(2), float(t), [merged], Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1))
+    assert out.intent == APPROACH and planner.not_understood == {1, 2}
+    assert out.force @ X <= 1e-9, "not pushed: held off"
+
+
+def test_a_target_nearer_a_fixed_object_than_the_clearance_is_reached():
+    """Random layout 0: the target 1.4 cm from a blocking object's outline, inside the clearance: g*
+    was never the target (it lay inside the obstacle disc) and the repulsion held the tool short; it
+    shuttled 6 mm from the target for 30 s. The clearance kept from that object is the target's gap."""
+    fixed = ObjectBelief(1, np.array([0.577, 0.184]), 0.051, "fixed")
+    goal = np.array([0.662, 0.1765])
+    planner = ReactivePlanner(P, goal[None, :], 0.005)
+    tool, velocity, mass = np.array([0.60, 0.09]), np.zeros(2), 3.0
+    for k in range(2000):  # 20 s
+        out = planner.tick(tool, velocity, k * P.period, [fixed])
+        if out.done:
+            break
+        for _ in range(10):
+            velocity = velocity + out.force / mass * 0.001
+            tool = tool + velocity * 0.001
+        assert np.linalg.norm(tool - fixed.centre) > fixed.radius + P.tool_radius, "never touches it"
+    assert out.done
+
+
+def test_a_passage_between_fixed_objects_that_the_tool_fits_is_taken_with_the_clearance_it_leaves():
+    """The target inside a ring of fixed objects whose one passage is 7 cm wide (the tool 4 cm): with
+    the full 2 cm clearance on both sides the passage was shut and the target looked shut in (random
+    layouts 0 and 17); the clearance there is what the tool leaves free, 1.5 cm a side."""
+    goal, radius, ring = np.array([0.5, 0.0]), 0.05, 0.15
+    passage = 2.0 * math.asin((0.07 + 2 * radius) / (2 * ring))  # the angle the 7 cm passage takes
+    angles = passage / 2 + np.arange(7) * (2 * math.pi - passage) / 6  # the others 2.3 cm: shut
+    fixed = [ObjectBelief(i, goal + ring * np.array([math.cos(a), math.sin(a)]), radius, "fixed")
+             for i, a in enumerate(angles)]
+    planner = ReactivePlanner(P, goal[None, :], 0.005)
+    tool, velocity, mass = goal + np.array([0.35, 0.05]), np.zeros(2), 3.0
+    for k in range(3000):  # 30 s
+        out = planner.tick(tool, velocity, k * P.period, fixed)
+        if out.done:
+            break
+        for _ in range(10):
+            velocity = velocity + out.force / mass * 0.001
+            tool = tool + velocity * 0.001
+        assert min(np.linalg.norm(tool - o.centre) - o.radius for o in fixed) > P.tool_radius, "never touches one"
+    assert out.done

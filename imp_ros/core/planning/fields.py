@@ -33,7 +33,9 @@ never on the line between them, so the field has no saddle there. Its force is a
 that pushes the tool away from o*, active within ``clearance`` of the outline (it keeps the tool
 off the object while g* leads it round): F = k_0 (clearance − gap) (x − o*) / |x − o*|. (The
 paper's U = ½ k_0 |o* − x|² has its minimum at o*; the repulsive reading is the one that keeps the
-robot away, as its text says.)
+robot away, as its text says.) Within the clearance the sum of the fields is, besides, never turned
+into the object (``holding_off``): the viscous fields' caps project the drive, and the projection
+must not trade the repulsion for a push into the inoperable object beside an unknown one.
 """
 
 from __future__ import annotations
@@ -67,7 +69,7 @@ def approach_speed_limit(gap: float, cruise: float, safe_speed: float, decelerat
 
 def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.ndarray, speed_limits: np.ndarray,
                   viscous_gain: float, max_damping: float, touch_force: float,
-                  external: np.ndarray | None = None) -> np.ndarray:
+                  external: np.ndarray | None = None, walls: np.ndarray | None = None) -> np.ndarray:
     """``force`` [N] (the drive of the other fields, before the free-space damping −k_d ẋ, which the
     caller adds once) with the viscous fields of the objects the tool is slowed towards (unknown ones,
     unexplained surface, operable ones not in contact) along ``directions`` n_i (unit, tool → object;
@@ -84,7 +86,13 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
       contact: an object being pushed pushes back), tightens the caps where it pushes towards n_i:
       c_i − max(0, F_ext·n_i) (F* then holds the tool back against it). A pushed spring's reaction
       drove the tool into the neighbour beside it at 1.7 cm/s, damped by D_max alone. Where it pushes
-      away from n_i the cap is not loosened: the contact may end (slip) at any tick.
+      away from n_i the cap is not loosened: the contact may end (slip) at any tick;
+    - ``walls`` (k, 2), unit, tool → each inoperable object within the clearance: the drive is projected
+      with F·w_j ≤ 0 besides the caps (``holding_off``). Without them, the cap towards an unknown or
+      operable neighbour took the repulsion's push off the fixed object away with the rest of the
+      drive along n_i, and what was left, the attraction along the cap's edge, pressed the tool back
+      into the fixed object it had probed: 1.3–2 N for a second, two more contacts, in a gap narrower
+      than the tool between a fixed and an unknown object (random layouts 2 and 12).
 
     Across every n_i, unchanged: passing an object is free."""
     directions = np.atleast_2d(np.asarray(directions, dtype=float))
@@ -96,20 +104,41 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     active = along > 0.0  # driven towards it: slowed; moving off or past it: only its cap bounds the others' cuts
     cuts = np.where(active, np.minimum(along, caps), caps)
     damping = np.where(active, np.minimum(np.maximum(viscous_gain, cuts / limits), max_damping), viscous_gain)
-    drive = project_onto_caps(force, directions, cuts - np.maximum(directions @ external, 0.0))
+    bounds = cuts - np.maximum(directions @ external, 0.0)
+    if walls is not None and len(walls):
+        walls = np.asarray(walls, dtype=float).reshape(-1, 2)
+        drive = project_onto_caps(force, np.vstack([directions, walls]), np.r_[bounds, np.zeros(len(walls))])
+    else:
+        drive = project_onto_caps(force, directions, bounds)
     return drive - ((damping - viscous_gain) * (directions @ tool_velocity)) @ directions
+
+
+def holding_off(force: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """``force`` [N] (2,) projected onto {F : F·w_j ≤ 0 for every wall} (``walls`` (k, 2) unit, tool →
+    each inoperable object within the clearance): F* never presses a known inoperable object. Where
+    the repulsion (eq. 27) outweighs the rest of the drive this is the drive itself; it cuts only
+    what the caps of ``limit_towards`` or a push would otherwise turn into the object."""
+    walls = np.asarray(walls, dtype=float).reshape(-1, 2)
+    return project_onto_caps(np.asarray(force, dtype=float), walls, np.zeros(len(walls)))
 
 
 def project_onto_caps(force: np.ndarray, directions: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     """The point (2,) nearest ``force`` of the polygon {F : F·n_i ≤ b_i} (directions n_i (m, 2) unit,
-    bounds b_i (m,)): ``force`` itself if inside, else the nearest of its projections on the edges'
-    lines that is inside (the projection on the polygon, when it lies on an edge), else the nearest
-    vertex inside. Exact in the plane; m is a dozen at most. An empty polygon (caps that contradict
-    each other) gives the vertex that breaks them least."""
+    bounds b_i (m,)): ``force`` itself if inside, else the nearest of its projections on the lines of
+    the edges it breaks (F·n_i > b_i) that is inside (the projection on the polygon, when it lies on
+    one edge), else the nearest vertex inside. Exact in the plane; m is a dozen at most. An empty
+    polygon (caps that contradict each other) gives the vertex that breaks them least.
+
+    Only the broken edges: the projection lies on an edge only if ``force`` is outside it (KKT). The
+    projection on a line ``force`` is well inside of is a point inside the polygon too, far off,
+    and it was taken whenever the true projection was a vertex: a drive of (7.7, −2.3) N just over
+    two caps became (−9.3, 3.6) N, and the next tick's back again, ±16 N for 40 s with the tool
+    shaking in place (random layout 4)."""
     along = directions @ force
-    if np.all(along <= bounds + _INSIDE):
+    broken = along > bounds + _INSIDE
+    if not broken.any():
         return force
-    edges = force - (along - bounds)[:, None] * directions
+    edges = force - (along - bounds)[broken, None] * directions[broken]
     inside = (edges @ directions.T <= bounds + _INSIDE).all(axis=1)
     if inside.any():
         edges = edges[inside]
@@ -118,7 +147,7 @@ def project_onto_caps(force: np.ndarray, directions: np.ndarray, bounds: np.ndar
     determinant = directions[i, 0] * directions[j, 1] - directions[i, 1] * directions[j, 0]
     keep = np.abs(determinant) > 1e-9
     if not keep.any():
-        return edges[np.argmin(along - bounds)]
+        return edges[np.argmin((along - bounds)[broken])]
     i, j, determinant = i[keep], j[keep], determinant[keep]
     vertices = np.column_stack([bounds[i] * directions[j, 1] - bounds[j] * directions[i, 1],
                                 directions[i, 0] * bounds[j] - directions[j, 0] * bounds[i]]) / determinant[:, None]

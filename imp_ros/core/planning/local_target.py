@@ -2,16 +2,29 @@
 
 Paper → code: the convergence domain 𝒳_con is the part of ε (the disc of radius r_p about the
 tool) that the tool can reach in a straight line without entering an inoperable object's
-disc grown by the tool's radius and a clearance (``Obstacle``). g* is its point nearest to the
-target g (the minimum-distance principle of eq. 30; the paper's "shortest safe spatial state toward
-the target"): g itself when it lies in 𝒳_con, else the best of g's projection on ε and
-``CANDIDATES`` points of ε's boundary. With an obstacle, nearly equal candidates lie on both of its
-sides; the side of the previous g* wins unless the other is ``SIDE_HYSTERESIS`` nearer the target,
-so that g* does not flip from side to side tick after tick.
+disc grown by the tool's radius and a clearance (``Obstacle``; the planner's ``_clearances``).
+g* is its point nearest to the target g (the minimum-distance principle of eq. 30; the paper's
+"shortest safe spatial state toward the target"): g itself when it lies in 𝒳_con, else the best of
+g's projection on ε and ``CANDIDATES`` points of ε's boundary. With an obstacle, nearly equal
+candidates lie on both of its sides; the side of the previous g* wins unless the other is
+``SIDE_HYSTERESIS`` nearer the target, so that g* does not flip from side to side tick after tick.
+
+"Nearest the target" is measured along the shortest way round the inoperable objects known so far
+(``Roadmap``: the geodesic distance d_O(p, g) outside every obstacle disc), not in a straight line.
+With the straight-line distance of eq. 30, a wall of inoperable objects between the tool and the
+target is a local minimum of the fields: going round one end, the ring points at the other end
+come nearer g, g* flips there, and the tool shuttles along the wall for ever (random layouts 5, 9
+and 17: 40 s of ±4 cm/s in front of two fixed objects, or of a fixed and a blocking one). d_O
+decreases along the way round one end, so once the tool starts round it, it keeps going; it equals
+|p − g| where g can be seen from p, so in open space g* is eq. 30's. Where no way round the known
+obstacles reaches g (g shut in by them as far as the planner knows), every point is as far (∞) and
+the straight-line distance decides, as before.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,19 +77,134 @@ def side(tool: np.ndarray, goal: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.sign(a[0] * b[:, 1] - a[1] * b[:, 0])
 
 
+POLYGON_SIDES = 16  # an obstacle disc is gone round on the polygon of this many sides circumscribing it
+_CORNERS = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, POLYGON_SIDES, endpoint=False)), np.sin(a)]) \
+    / math.cos(math.pi / POLYGON_SIDES)
+_TOUCH = 1e-9  # m: a segment along a polygon side touches its disc; it is not blocked by it
+_CHEAPEST_FIRST = 2  # rounds of ``Roadmap.distance`` that test each point's cheapest corner alone
+
+
+def _blocked(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Whether each segment starts[i] → ends[j] passes inside an obstacle disc (n, m), for starts (n, 2),
+    ends (m, 2) [m] and discs (k, 2), (k,) [m]: its point nearest a centre closer than the radius."""
+    dx = ends[None, :, 0] - starts[:, None, 0]  # (n, m)
+    dy = ends[None, :, 1] - starts[:, None, 1]
+    length2 = np.maximum(dx * dx + dy * dy, 1e-18)
+    blocked = np.zeros(dx.shape, dtype=bool)
+    for (cx, cy), radius in zip(centres, radii):
+        ox, oy = cx - starts[:, 0, None], cy - starts[:, 1, None]  # (n, 1): start → centre
+        along = np.minimum(np.maximum((dx * ox + dy * oy) / length2, 0.0), 1.0)
+        ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
+        blocked |= ex * ex + ey * ey < (radius - _TOUCH) ** 2
+    return blocked
+
+
+def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """``_blocked`` for the segments starts[i] → ends[i] only (n,)."""
+    dx, dy = ends[:, 0] - starts[:, 0], ends[:, 1] - starts[:, 1]
+    length2 = np.maximum(dx * dx + dy * dy, 1e-18)
+    blocked = np.zeros(len(starts), dtype=bool)
+    for (cx, cy), radius in zip(centres, radii):
+        ox, oy = cx - starts[:, 0], cy - starts[:, 1]
+        along = np.minimum(np.maximum((dx * ox + dy * oy) / length2, 0.0), 1.0)
+        ex, ey = along * dx - ox, along * dy - oy
+        blocked |= ex * ex + ey * ey < (radius - _TOUCH) ** 2
+    return blocked
+
+
+@dataclass(frozen=True)
+class Roadmap:
+    """The shortest ways to the target ``goal`` [m] (2,) round the obstacle discs: the corners [m] (n, 2)
+    of the polygons circumscribing them (those outside every disc) and each corner's geodesic distance
+    to the goal [m] (n,) (∞: none), from Dijkstra over the visibility graph (a corner sees another, or
+    the goal, when the segment between them enters no disc). Built by ``roadmap``; ``distance`` looks
+    points up. Discs holding the goal are left out: the tool has to enter them to reach it."""
+
+    goal: np.ndarray
+    centres: np.ndarray
+    radii: np.ndarray
+    corners: np.ndarray
+    corner_distance: np.ndarray
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """d_O(p, g) [m] (m,) for points (m, 2) [m] outside the discs: |p − g| when g is seen from p, else
+        the least |p − c| + d_O(c, g) over the corners c that p sees; ∞ when none leads to g. The corners
+        are tried cheapest first, so a point's sight lines are tested only until one is clear."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        direct = np.linalg.norm(self.goal - points, axis=1)
+        if not len(self.radii):
+            return direct
+        goal = np.broadcast_to(self.goal, points.shape)
+        out = np.where(_blocked_pairs(points, goal, self.centres, self.radii), np.inf, direct)
+        if not len(self.corners):
+            return out
+        via = np.linalg.norm(points[:, None, :] - self.corners[None, :, :], axis=2) + self.corner_distance[None, :]
+        rows = np.arange(len(points))
+        for _ in range(_CHEAPEST_FIRST):
+            best = np.argmin(via[rows], axis=1)
+            cost = via[rows, best]
+            keep = cost < out[rows]  # a corner could still beat the way found
+            rows, best, cost = rows[keep], best[keep], cost[keep]
+            if not len(rows):
+                return out
+            blocked = _blocked_pairs(points[rows], self.corners[best], self.centres, self.radii)
+            out[rows[~blocked]] = cost[~blocked]
+            via[rows[blocked], best[blocked]] = np.inf
+            rows = rows[blocked]
+        if len(rows):  # the rest: every sight line at once
+            seen = ~_blocked(points[rows], self.corners, self.centres, self.radii)
+            out[rows] = np.minimum(out[rows], np.where(seen, via[rows], np.inf).min(axis=1))
+        return out
+
+
+def roadmap(goal: np.ndarray, obstacles: list[Obstacle]) -> Roadmap:
+    """The ``Roadmap`` to ``goal`` [m] round ``obstacles``: O(n²) for n = 16 corners per obstacle."""
+    goal = np.asarray(goal, dtype=float)
+    centres = np.array([o.centre for o in obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in obstacles], dtype=float)
+    keep = np.hypot(*(centres - goal).T) > radii
+    centres, radii = centres[keep], radii[keep]
+    corners = (centres[:, None, :] + radii[:, None, None] * _CORNERS[None, :, :]).reshape(-1, 2)
+    if len(radii):
+        inside = (np.hypot(corners[:, None, 0] - centres[None, :, 0], corners[:, None, 1] - centres[None, :, 1])
+                  < radii[None, :] - _TOUCH).any(axis=1)
+        corners = corners[~inside]
+    nodes = np.vstack([goal[None, :], corners])
+    weight = np.linalg.norm(nodes[:, None, :] - nodes[None, :, :], axis=2)
+    if len(radii):
+        weight = np.where(_blocked(nodes, nodes, centres, radii), np.inf, weight)
+    distance = np.full(len(nodes), np.inf)
+    distance[0] = 0.0
+    done = np.zeros(len(nodes), dtype=bool)
+    for _ in range(len(nodes)):
+        current = int(np.argmin(np.where(done, np.inf, distance)))
+        if done[current] or not math.isfinite(distance[current]):
+            break
+        done[current] = True
+        distance = np.minimum(distance, distance[current] + weight[current])
+    return Roadmap(goal, centres, radii, corners, distance[1:])
+
+
 def free_local_target(tool: np.ndarray, goal: np.ndarray, energy_radius: float, obstacles: list[Obstacle],
-                      previous: np.ndarray | None = None) -> np.ndarray:
-    """g* [m] (module docstring); the tool itself when no point of ε is reachable."""
+                      previous: np.ndarray | None = None,
+                      ways: Callable[[], Roadmap] | None = None) -> np.ndarray:
+    """g* [m] (module docstring); the tool itself when no point of ε is reachable. ``ways``: gives the
+    roadmap to ``goal`` round ``obstacles`` (``roadmap``; built here when not given), asked for only
+    when g is out of sight."""
     direct = local_target(tool, goal, energy_radius)
-    if free(tool, direct, obstacles):
-        return direct
-    ring = tool + energy_radius * _RING
-    candidates = ring[free_mask(tool, ring, obstacles)]
+    if not obstacles or free_mask(tool, np.array([direct, goal]), obstacles).all():
+        return direct  # g in sight: d_O = |p − g|, least at g's projection on ε
+    ways = roadmap(goal, obstacles) if ways is None else ways()
+    candidates = np.vstack([direct[None, :], tool + energy_radius * _RING])
+    candidates = candidates[free_mask(tool, candidates, obstacles)]
     if not len(candidates):
         return tool.copy()
-    cost = np.linalg.norm(goal - candidates, axis=1)
+    cost = ways.distance(candidates)
+    if not np.isfinite(cost).any():
+        cost = np.linalg.norm(goal - candidates, axis=1)
     if previous is not None:
         preferred = side(tool, goal, previous[None, :])[0]
         if preferred != 0.0:
-            cost = cost + SIDE_HYSTERESIS * (side(tool, goal, candidates) != preferred)
+            sides = side(tool, goal, candidates)
+            cost = cost + SIDE_HYSTERESIS * ((sides != preferred) & (sides != 0.0))
     return candidates[int(np.argmin(cost))].copy()

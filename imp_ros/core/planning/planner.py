@@ -6,11 +6,14 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
 - perceive (s_a): the skin touches an object whose model is not confident yet (class 'unknown'):
   probe it (``probing.probing_force``, x* = k*) until its class is known, or for at most
   ``ProbingParams.max_time`` (then it is taken as inoperable: an object that cannot be understood
-  is not pushed), or until the contact has been lost for ``release_time``;
+  is not pushed; so is every object the skin's contact was assigned to during the probe, which
+  is the same object under another id when the tracker merged or renamed its track), or until
+  the contact has been lost for ``release_time``;
 - approach (s_p): otherwise. An object's first class other than 'unknown' is the planner's decision
   and is not revisited (``decided``): the pairs of a push (the object sliding off the tool) fit no
   contact model and would throw its class back to unknown, and a second probe of it. x* = g*, the target mapped into ε round the inoperable objects
-  (``local_target.free_local_target``, eqs. 29–30), and
+  (``local_target.free_local_target``, eqs. 29–30), nearest the target along the shortest way round
+  every inoperable object known (``local_target.roadmap``, kept while they stay put), and
 
       F* = k_g (g* − x) − k_d ẋ                                  attraction, viscosity  (eqs. 16, 17, 34)
            with the unknown objects' viscous fields along n_i,    (``fields.limit_towards``, eqs. 21–25)
@@ -25,7 +28,10 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
              that the skin feels pressed with ``push_force`` does not give way enough (an elastic
              one at K Δx = push_force) and is from then on treated as inoperable (``blocking``)
            + each inoperable object's repulsion from its o*       (``fields.repulsive_force``, eqs. 26–27),
-             before the viscous fields too (a repulsion must not push the tool into an unknown object)
+             before the viscous fields too (a repulsion must not push the tool into an unknown object);
+             within ``clearance`` of it, the drive is projected with the viscous fields' caps so that
+             it never presses it (``fields.holding_off``, ``limit_towards``'s walls); the clearance
+             shrinks where the target or a passage the tool fits needs it (``_clearances``)
 
   bounded by ``max_force``. A contact with something no object of the list explains is slowed like
   an unknown object at zero gap: pressed with D_max v_safe, not the attraction's 8 N; so is the way
@@ -50,13 +56,16 @@ import numpy as np
 from imp_ros.core.control.limits import clamp_norm
 from imp_ros.core.planning.belief import Contact, ObjectBelief
 from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, hausdorff_point,
-                                          limit_towards, nearest_per_sector, pushing_force, repulsive_force,
-                                          surface_gaps, viscous_force)
-from imp_ros.core.planning.local_target import Obstacle, free_local_target
+                                          holding_off, limit_towards, nearest_per_sector, pushing_force,
+                                          repulsive_force, surface_gaps, viscous_force)
+from imp_ros.core.planning.local_target import Obstacle, Roadmap, free_local_target, roadmap
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 from imp_ros.core.world import in_target_domain
 
 APPROACH, PERCEIVE = "approach", "perceive"
+ROADMAP_TOLERANCE = 0.005  # m, an obstacle or goal moved by less keeps the roadmap
+GOAL_MARGIN = 1e-4  # m, the target lies this far outside an obstacle disc shrunk to hold it out
+MIN_CLEARANCE = 0.005  # m, a passage between inoperable objects is open with this much on either side of the tool
 
 
 @dataclass(frozen=True)
@@ -110,13 +119,14 @@ class PlannerOutput:
 
 @dataclass
 class _Probe:
-    """A probe under way: the object, when and where it began, the push direction."""
+    """A probe under way: the object, when and where it began, the push direction, the contact's objects."""
 
     object_id: int
     start_time: float
     start: np.ndarray
     direction: np.ndarray
     last_contact: float
+    pressed: set[int] = field(default_factory=set)  # the objects the skin's contact was assigned to meanwhile
 
 
 @dataclass
@@ -151,6 +161,7 @@ class ReactivePlanner:
         self._probe: _Probe | None = None
         self._push: _Push | None = None
         self._previous_target: np.ndarray | None = None
+        self._ways: tuple[np.ndarray, Roadmap] | None = None  # the roadmap to the goal and its key (``_roadmap``)
 
     def _advance(self, tool: np.ndarray, time: float) -> None:
         while self.active_target < len(self.targets) and in_target_domain(
@@ -174,16 +185,19 @@ class ReactivePlanner:
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
         gaps = surface_gaps(tool, objects, p.tool_radius)
-        obstacles = [Obstacle(o.centre, o.radius + p.tool_radius + p.clearance) for o, gap in zip(objects, gaps)
-                     if gap < p.energy_radius and self._inoperable(o)]
-        local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target)
+        clearances = self._clearances(goal, objects)
+        obstacles = [Obstacle(o.centre, o.radius + p.tool_radius + c) for o, c in zip(objects, clearances)
+                     if self._inoperable(o)]
+        local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target,
+                                  lambda: self._roadmap(goal, obstacles))
         self._previous_target = local
         if probe is not None:
             force = probing_force(p.probing, probe.start, probe.direction, time - probe.start_time, tool, tool_velocity)
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             intent = PERCEIVE
         else:
-            force = self._approach_force(tool, tool_velocity, goal, local, objects, gaps, contact, touched, unexplained)
+            force = self._approach_force(tool, tool_velocity, goal, local, objects, gaps, clearances, contact, touched,
+                                         unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         return PlannerOutput(
@@ -199,6 +213,17 @@ class ReactivePlanner:
             confidence=math.nan if touched is None else touched.confidence,
             contact_force=0.0 if contact is None else contact.force,
         )
+
+    def _roadmap(self, goal: np.ndarray, obstacles: list[Obstacle]) -> Roadmap:
+        """The ways to ``goal`` round every inoperable object known (``local_target.roadmap``), rebuilt
+        only when the goal or an obstacle has moved, or grown, by ``ROADMAP_TOLERANCE`` or the obstacles
+        are others (the object list changes at the understanding's 10 Hz and the tracker's circles
+        jitter by a millimetre; g*'s own test of the straight lines always takes the obstacles of now)."""
+        key = np.array([[*goal, 0.0]] + [[*o.centre, o.radius] for o in obstacles])
+        if (self._ways is None or self._ways[0].shape != key.shape
+                or np.abs(self._ways[0] - key).max() > ROADMAP_TOLERANCE):
+            self._ways = (key, roadmap(goal, obstacles))
+        return self._ways[1]
 
     def _with_decisions(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
         """The objects with their decided classes (recording the new decisions)."""
@@ -219,10 +244,15 @@ class ReactivePlanner:
             belief = by_id.get(probe.object_id)
             if contact is not None:  # pressed: a probed object moves, and its outline in the list lags
                 probe.last_contact = time
+                if contact.object_id >= 0:
+                    probe.pressed.add(contact.object_id)
             if belief is not None and not belief.unknown:
                 probe = None  # understood
             elif time - probe.start_time > p.probing.max_time:
-                self.not_understood.add(probe.object_id)
+                # what the tool pressed all along is not understood, under whichever id the list has it now:
+                # a track merged into an operable neighbour's took its class, and the planner pushed
+                # the fixed object it had probed for 8 s, then met it at the push speed (21 N, layout 15)
+                self.not_understood |= {probe.object_id} | probe.pressed
                 probe = None
             elif time - probe.last_contact > p.release_time:
                 probe = None  # lost: the approach brings the tool back to it
@@ -231,10 +261,38 @@ class ReactivePlanner:
         self._probe = probe
         return probe
 
+    def _clearances(self, goal: np.ndarray, objects: list[ObjectBelief]) -> np.ndarray:
+        """The clearance [m] (k,) kept from each object (the obstacle discs of g* and the roadmap, the
+        repulsion's and the walls' reach): ``clearance``, the margin for the outline's uncertainty, where
+        the layout leaves room for it; less where it does not:
+
+        - where the tool at the target is nearer the object's outline (``GOAL_MARGIN`` inside that): a
+          target 1–2 cm from an object lay inside its obstacle disc, g* could never reach it and the
+          repulsion held the tool ~2 cm short (random layout 0: 30 s shuttling 6 mm from it);
+        - half what the tool leaves free in a passage between two inoperable objects that it fits
+          with ``MIN_CLEARANCE`` on either side (less ``GOAL_MARGIN``, so that the discs do not meet):
+          with the full clearance a 6.5–7 cm passage (tool 4 cm) was shut, the target behind a ring of
+          objects seemed shut in, and the tool went round and round it (random layouts 0 and 17).
+          Passages narrower than that stay shut."""
+        p = self.params
+        out = np.clip(surface_gaps(goal, objects, p.tool_radius) - GOAL_MARGIN, 0.0, p.clearance)
+        inoperable = [i for i, o in enumerate(objects) if self._inoperable(o)]
+        if len(inoperable) > 1:
+            centres = np.array([objects[i].centre for i in inoperable])
+            radii = np.array([objects[i].radius for i in inoperable])
+            free = (np.hypot(centres[:, None, 0] - centres[None, :, 0], centres[:, None, 1] - centres[None, :, 1])
+                    - radii[:, None] - radii[None, :] - 2.0 * p.tool_radius) / 2.0  # either side of the tool
+            np.fill_diagonal(free, np.inf)
+            free = np.where(free >= MIN_CLEARANCE, free - GOAL_MARGIN, np.inf).min(axis=1)
+            out[inoperable] = np.minimum(out[inoperable], free)
+        return out
+
     def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, goal: np.ndarray, local: np.ndarray,
-                        objects: list[ObjectBelief], gaps: np.ndarray, contact: Contact | None,
-                        touched: ObjectBelief | None, unexplained: np.ndarray | None) -> np.ndarray:
-        """F* of the intent s_p (module docstring); ``gaps`` [m] from the tool's surface to each object."""
+                        objects: list[ObjectBelief], gaps: np.ndarray, clearances: np.ndarray,
+                        contact: Contact | None, touched: ObjectBelief | None,
+                        unexplained: np.ndarray | None) -> np.ndarray:
+        """F* of the intent s_p (module docstring); ``gaps`` [m] from the tool's surface to each object,
+        ``clearances`` [m] kept from each (``_clearances``)."""
         p = self.params
         cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
         drive = attractive_force(tool, local, p.attraction_gain)
@@ -252,6 +310,7 @@ class ReactivePlanner:
         elif contact is None:
             self._push = None
         directions, limits = [], []  # the unknown objects' viscous fields, applied jointly (fields.limit_towards)
+        walls = []  # the inoperable objects within the clearance: never pressed (fields.holding_off)
         for index in np.argsort(gaps, kind="stable"):
             belief, gap = objects[index], float(gaps[index])
             if gap >= p.energy_radius:
@@ -263,7 +322,9 @@ class ReactivePlanner:
             elif inoperable:
                 centre = hausdorff_point(belief, tool, goal, p.energy_radius)
                 if centre is not None:
-                    drive = drive + repulsive_force(tool, centre, gap, p.clearance, p.repulsion_gain)
+                    drive = drive + repulsive_force(tool, centre, gap, float(clearances[index]), p.repulsion_gain)
+                if gap < clearances[index]:
+                    walls.append(towards(tool, belief.centre))
             elif touched is None or belief.id != touched.id:  # operable, not the one pushed now: met at push_speed
                 directions.append(towards(tool, belief.centre))
                 limits.append(approach_speed_limit(gap, cruise, p.push_speed, p.approach_deceleration, p.creep_gap))
@@ -278,5 +339,7 @@ class ReactivePlanner:
         if directions:
             reaction = np.zeros(2) if contact is None else -contact.force * contact.direction
             drive = limit_towards(drive, tool_velocity, np.array(directions), np.array(limits), p.viscous_gain,
-                                  p.max_damping, p.touch_force, reaction)
+                                  p.max_damping, p.touch_force, reaction, np.array(walls).reshape(-1, 2))
+        elif walls:
+            drive = holding_off(drive, np.array(walls))
         return drive + viscous_force(tool_velocity, p.viscous_gain)
