@@ -106,3 +106,14 @@ def test_the_post_is_found_from_proximity_and_classified_fixed_by_touch(post_run
     assert last.classes[0] == last.INOPERABLE
     final = models[-1]
     assert list(final.object_ids) == [last.ids[0]] and final.classes[0] == "fixed" and final.pairs[0] > 20
+
+
+@pytest.mark.graph
+def test_the_understanding_counts_its_pairs_on_diagnostics(post_run):
+    statuses = [{kv.key: kv.value for kv in status.values}
+                for _, msg in read_topic(post_run, "/diagnostics") for status in msg.status
+                if status.name.split(":")[0] == "understanding"]
+    assert statuses, "no understanding diagnostics in the bag"
+    last = statuses[-1]
+    assert int(last["pairs"]) > 20 and int(last["models"]) == 1
+    assert int(last["turned_pairs"]) <= int(last["pairs"]) and int(last["turned_episodes"]) >= 0
