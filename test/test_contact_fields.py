@@ -365,3 +365,40 @@ def test_a_passage_between_fixed_objects_that_the_tool_fits_is_taken_with_the_cl
             tool = tool + velocity * 0.001
         assert min(np.linalg.norm(tool - o.centre) - o.radius for o in fixed) > P.tool_radius, "never touches one"
     assert out.done
+
+
+def test_a_push_keeps_its_displacement_when_the_pushed_objects_track_is_renamed():
+    """Random layout 5: the track of an elastic object being pushed was dropped for a tick (a contact no
+    object explains) and replaced by one with a new id; the push restarted there, Δx fell to 0 and with
+    it the feed-forward K̂ Δx, and the tool held the spring at the attraction's 8 N for 53 s. The contact
+    went on: Δx is counted from where it began."""
+    def pushed(planner: ReactivePlanner, ids: tuple[int, int]) -> np.ndarray:
+        spring = lambda i: ObjectBelief(i, np.array([0.60, 0.0]), 0.04, "elastic", 0.9, 300.0, 5.0, 0.0)
+        planner.tick(np.array([0.50, 0.0]), np.zeros(2), 0.0, [spring(ids[0])],
+                     Contact(np.array([0.52, 0.0]), X, 1.0, object_id=ids[0]))
+        if ids[1] != ids[0]:  # the track dropped: the contact is unexplained for a tick
+            planner.tick(np.array([0.51, 0.0]), np.zeros(2), 0.005, [], Contact(np.array([0.53, 0.0]), X, 3.0))
+        return planner.tick(np.array([0.52, 0.0]), np.zeros(2), 0.01, [spring(ids[1])],
+                            Contact(np.array([0.54, 0.0]), X, 6.0, object_id=ids[1])).force
+    same = pushed(ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005), (1, 1))
+    renamed = pushed(ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005), (1, 7))
+    np.testing.assert_allclose(renamed, same)
+    assert same[0] > P.attraction_gain * P.energy_radius + 300.0 * 0.02 - 0.5, "K̂ Δx on top of the attraction"
+
+
+def test_an_operable_object_the_tool_does_not_advance_into_is_gone_round():
+    """Random layout 5: an elastic object held at the attraction's 8 N, below push_force, the tool still
+    for 53 s: neither through nor round. A push that gains less than 5 mm in push_stall_time is blocked."""
+    spring = ObjectBelief(1, np.array([0.60, 0.0]), 0.04, "elastic", 0.9, math.nan, math.nan, math.nan)
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    touch = Contact(np.array([0.54, 0.0]), X, 8.0, object_id=1)
+    for t in np.arange(0.0, P.push_stall_time - 0.1, 0.01):
+        planner.tick(np.array([0.52, 0.0]), np.zeros(2), float(t), [spring], touch)
+    assert planner.blocking == set(), "still pushing"
+    for t in np.arange(P.push_stall_time - 0.1, P.push_stall_time + 0.2, 0.01):
+        out = planner.tick(np.array([0.52, 0.0]), np.zeros(2), float(t), [spring], touch)
+    assert planner.blocking == {1} and out.force @ X <= 1e-9, "blocked: held off, g* leads round it"
+    moving = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    for k, t in enumerate(np.arange(0.0, 2 * P.push_stall_time, 0.01)):  # advancing 1 cm/s: a push
+        moving.tick(np.array([0.52 + 0.01 * t, 0.0]), 0.01 * X, float(t), [spring], touch)
+    assert moving.blocking == set()

@@ -26,7 +26,8 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
              the push along n at most ``push_force`` in all and slowed above ``push_speed`` (when the
              object slips off the tool, what held it back is gone: no lunge); an operable object
              that the skin feels pressed with ``push_force`` does not give way enough (an elastic
-             one at K Δx = push_force) and is from then on treated as inoperable (``blocking``)
+             one at K Δx = push_force) and is from then on treated as inoperable (``blocking``); so is
+             one the tool has not advanced ``PUSH_PROGRESS`` into for ``push_stall_time``
            + each inoperable object's repulsion from its o*       (``fields.repulsive_force``, eqs. 26–27),
              before the viscous fields too (a repulsion must not push the tool into an unknown object);
              within ``clearance`` of it, the drive is projected with the viscous fields' caps so that
@@ -64,6 +65,7 @@ from imp_ros.core.world import in_target_domain
 
 APPROACH, PERCEIVE = "approach", "perceive"
 ROADMAP_TOLERANCE = 0.005  # m, an obstacle or goal moved by less keeps the roadmap
+PUSH_PROGRESS = 0.005  # m along the push: a push that gains less than this in push_stall_time has stalled
 GOAL_MARGIN = 1e-4  # m, the target lies this far outside an obstacle disc shrunk to hold it out
 MIN_CLEARANCE = 0.005  # m, a passage between inoperable objects is open with this much on either side of the tool
 
@@ -92,6 +94,7 @@ class PlannerParams:
     contact_force: float = 0.2  # N, least skin force that is a contact
     release_time: float = 0.5  # s, a probe ends when the contact has been lost this long
     probing: ProbingParams = field(default_factory=ProbingParams)
+    push_stall_time: float = 3.0  # s, a push that gains less than PUSH_PROGRESS in this long is blocked
 
 
 @dataclass(frozen=True)
@@ -131,10 +134,12 @@ class _Probe:
 
 @dataclass
 class _Push:
-    """A contact with an operable object: where it began (for Δx)."""
+    """A contact with operable objects: where it began (for Δx), the object it is on now."""
 
     object_id: int
     start: np.ndarray
+    progress_time: float = 0.0  # s, when the tool last advanced ``PUSH_PROGRESS`` along the push
+    progress_point: np.ndarray | None = None  # m, the tool then
 
 
 def towards(tool: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -196,8 +201,8 @@ class ReactivePlanner:
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             intent = PERCEIVE
         else:
-            force = self._approach_force(tool, tool_velocity, goal, local, objects, gaps, clearances, contact, touched,
-                                         unexplained)
+            force = self._approach_force(tool, tool_velocity, time, goal, local, objects, gaps, clearances, contact,
+                                         touched, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         return PlannerOutput(
@@ -287,28 +292,39 @@ class ReactivePlanner:
             out[inoperable] = np.minimum(out[inoperable], free)
         return out
 
-    def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, goal: np.ndarray, local: np.ndarray,
-                        objects: list[ObjectBelief], gaps: np.ndarray, clearances: np.ndarray,
+    def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float, goal: np.ndarray,
+                        local: np.ndarray, objects: list[ObjectBelief], gaps: np.ndarray, clearances: np.ndarray,
                         contact: Contact | None, touched: ObjectBelief | None,
                         unexplained: np.ndarray | None) -> np.ndarray:
-        """F* of the intent s_p (module docstring); ``gaps`` [m] from the tool's surface to each object,
-        ``clearances`` [m] kept from each (``_clearances``)."""
+        """F* of the intent s_p (module docstring) at ``time`` [s]; ``gaps`` [m] from the tool's surface to
+        each object, ``clearances`` [m] kept from each (``_clearances``)."""
         p = self.params
         cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
         drive = attractive_force(tool, local, p.attraction_gain)
         if touched is not None and touched.operable and contact.force >= p.push_force:
             self.blocking.add(touched.id)
         if touched is not None and touched.operable and touched.id not in self.blocking:
-            if self._push is None or self._push.object_id != touched.id:
-                self._push = _Push(touched.id, contact.point.copy())
+            if self._push is None:
+                self._push = _Push(touched.id, contact.point.copy(), time, tool.copy())
+            # the contact goes on: the same push, Δx from where it began, under whichever id the list has
+            # the object now (restarted on a renamed track, Δx fell to 0 with the feed-forward K̂ Δx, and
+            # the tool held an elastic object at the attraction's 8 N for 53 s, never reaching push_force:
+            # neither through nor gone round, random layout 5)
+            self._push.object_id = touched.id
             n = contact.direction
+            if float((tool - self._push.progress_point) @ n) >= PUSH_PROGRESS:
+                self._push.progress_time, self._push.progress_point = time, tool.copy()
+            elif time - self._push.progress_time > p.push_stall_time:
+                # pushed without giving way: an elastic object held at K Δx below push_force (the
+                # attraction's 8 N with its K̂ unknown on a renamed track: 53 s in random layout 5)
+                self.blocking.add(touched.id)
             displacement = float((contact.point - self._push.start) @ n)
             drive = drive + pushing_force(touched, displacement, tool_velocity, n, p.push_force)
             along, speed = float(drive @ n), float(tool_velocity @ n)
             cut = min(along, p.push_force) - p.max_damping * max(0.0, speed - p.push_speed)
             drive = drive + (cut - along) * n
-        elif contact is None:
-            self._push = None
+        elif contact is None or touched is not None:  # lost, or on an object not pushed: the push is over
+            self._push = None  # (a contact no object explains, the track dropped for a tick, keeps it)
         directions, limits = [], []  # the unknown objects' viscous fields, applied jointly (fields.limit_towards)
         walls = []  # the inoperable objects within the clearance: never pressed (fields.holding_off)
         for index in np.argsort(gaps, kind="stable"):
