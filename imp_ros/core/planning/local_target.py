@@ -81,7 +81,7 @@ POLYGON_SIDES = 16  # an obstacle disc is gone round on the polygon of this many
 _CORNERS = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, POLYGON_SIDES, endpoint=False)), np.sin(a)]) \
     / math.cos(math.pi / POLYGON_SIDES)
 _TOUCH = 1e-9  # m: a segment along a polygon side touches its disc; it is not blocked by it
-_CHEAPEST_FIRST = 2  # rounds of ``Roadmap.distance`` that test each point's cheapest corner alone
+_CHEAPEST_FIRST = 3  # each point's cheapest corners ``Roadmap.distance`` tests with the goal, before all
 
 
 def _blocked(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -128,32 +128,31 @@ class Roadmap:
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """d_O(p, g) [m] (m,) for points (m, 2) [m] outside the discs: |p − g| when g is seen from p, else
-        the least |p − c| + d_O(c, g) over the corners c that p sees; ∞ when none leads to g. The corners
-        are tried cheapest first, so a point's sight lines are tested only until one is clear."""
+        the least |p − c| + d_O(c, g) over the corners c that p sees; ∞ when none leads to g. The goal and
+        each point's ``_CHEAPEST_FIRST`` cheapest corners are tested in one go; only the points that see
+        none of them test every sight line."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         direct = np.linalg.norm(self.goal - points, axis=1)
         if not len(self.radii):
             return direct
-        goal = np.broadcast_to(self.goal, points.shape)
-        out = np.where(_blocked_pairs(points, goal, self.centres, self.radii), np.inf, direct)
         if not len(self.corners):
-            return out
+            goal = np.broadcast_to(self.goal, points.shape)
+            return np.where(_blocked_pairs(points, goal, self.centres, self.radii), np.inf, direct)
         via = np.linalg.norm(points[:, None, :] - self.corners[None, :, :], axis=2) + self.corner_distance[None, :]
-        rows = np.arange(len(points))
-        for _ in range(_CHEAPEST_FIRST):
-            best = np.argmin(via[rows], axis=1)
-            cost = via[rows, best]
-            keep = cost < out[rows]  # a corner could still beat the way found
-            rows, best, cost = rows[keep], best[keep], cost[keep]
-            if not len(rows):
-                return out
-            blocked = _blocked_pairs(points[rows], self.corners[best], self.centres, self.radii)
-            out[rows[~blocked]] = cost[~blocked]
-            via[rows[blocked], best[blocked]] = np.inf
-            rows = rows[blocked]
-        if len(rows):  # the rest: every sight line at once
-            seen = ~_blocked(points[rows], self.corners, self.centres, self.radii)
-            out[rows] = np.minimum(out[rows], np.where(seen, via[rows], np.inf).min(axis=1))
+        n, first = len(points), min(_CHEAPEST_FIRST, len(self.corners))
+        cheapest = np.argpartition(via, first - 1, axis=1)[:, :first]  # (n, first): the cheapest, in any order
+        starts = np.vstack([points, np.repeat(points, first, axis=0)])
+        ends = np.vstack([np.broadcast_to(self.goal, points.shape), self.corners[cheapest.ravel()]])
+        blocked = _blocked_pairs(starts, ends, self.centres, self.radii)  # the goal and the cheapest corners at once
+        rows = np.arange(n)[:, None]
+        out = np.where(blocked[:n], np.inf, direct)  # g in sight: no corner does better (triangle inequality)
+        costs = np.where(blocked[n:].reshape(n, first), np.inf, via[rows, cheapest])
+        out = np.minimum(out, costs.min(axis=1))  # the cheapest corner in sight beats every dearer one
+        rest = np.flatnonzero(~np.isfinite(out))
+        if len(rest):  # the rest: every other sight line at once
+            via[rows, cheapest] = np.inf
+            seen = ~_blocked(points[rest], self.corners, self.centres, self.radii)
+            out[rest] = np.where(seen, via[rest], np.inf).min(axis=1)
         return out
 
 
