@@ -187,15 +187,45 @@ def test_contact_with_the_table_is_rejected(builder):
     assert builder.counters.episodes == 0
 
 
-def test_two_objects_at_once_are_rejected_as_ambiguous_but_one_contact_along_the_probe_is_not(builder):
+def ring(bearings_deg, centre=(0.4, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and outward normals of probe-ring taxels at ``bearings_deg``, 2 cm from the probe axis
+    at ``centre``, 5 cm above the table."""
+    b = np.radians(np.asarray(bearings_deg, dtype=float))
+    normals = np.column_stack([np.cos(b), np.sin(b), np.zeros_like(b)])
+    return np.array([*centre, 0.05]) + 0.02 * normals, normals
+
+
+def test_a_probe_wedged_between_two_objects_gives_each_its_own_contact_and_episode(builder):
+    """ψ is per object (eqs. 5–8): the arc pressed by each of two objects is its own contact, with its
+    own n, F of its own taxels and Δx from its own start; the first object's episode goes on."""
+    alone = [builder.update_all(reading(0.005 * (k + 1), *ring([0.0]), forces=(3.0,)), Q, Q) for k in range(4)]
+    assert [len(p) for p in alone] == [0, 0, 1, 1]
+    first = alone[-1][0]
+    both = [builder.update_all(reading(0.025 + 0.005 * k, *ring([0.0, 120.0]), forces=(3.0, 2.0)), Q, Q)
+            for k in range(4)]  # wedged: a second object presses the probe's side at 120°
+    assert [len(p) for p in both] == [1, 1, 2, 2], "the second contact confirmed after 3 readings"
+    assert all(p[0].episode == first.episode for p in both), "the first contact's episode goes on"
+    second = both[-1][1]
+    assert second.episode != first.episode and builder.counters.episodes == 2
+    np.testing.assert_allclose(second.direction, [math.cos(math.radians(120.0)), math.sin(math.radians(120.0))],
+                               atol=1e-12)
+    assert second.force == pytest.approx(2.0) and both[-1][0].force == pytest.approx(3.0)
+    assert builder.counters.split == 4 and builder.counters.rejected["ambiguous"] == 0
+    assert builder.update(reading(0.05, *ring([0.0, 120.0]), forces=(3.0, 2.0)), Q, Q).episode == first.episode
     apart = np.array([[0.45, 0.03, 0.05], [0.45, -0.03, 0.05]])  # 6 cm apart across the push direction
-    opposed = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
-    assert builder.update(reading(0.005, apart), Q, Q) is None
-    assert builder.update(reading(0.010, side_contact(0.45), opposed), Q, Q) is None
-    assert builder.counters.rejected["ambiguous"] == 2 and builder.counters.episodes == 0
+    other = ContactPairBuilder(builder.robot, LAYOUT, 0.0, PARAMS)
+    pairs = [other.update_all(reading(0.005 * (k + 1), apart, [[1.0, 0.0, 0.0]] * 2), Q, Q) for k in range(3)]
+    assert len(pairs[-1]) == 2 and pairs[-1][0].episode != pairs[-1][1].episode
+
+
+def test_a_contact_that_is_no_one_object_is_rejected_as_ambiguous_but_one_along_the_probe_is_not(builder):
+    chain = ring([0.0, 50.0, 100.0])  # each linked to the next (50° apart), the ends 100° apart
+    assert builder.update(reading(0.005, *chain, forces=(1.5, 1.5, 1.5)), Q, Q) is None
+    assert builder.last_rejection == "ambiguous" and builder.counters.rejected["ambiguous"] == 1
+    assert builder.counters.episodes == 0
     along = np.array([[0.45, 0.0, 0.04], [0.45, 0.0, 0.10]])  # one object touching the probe over 6 cm of height
     pairs = [builder.update(reading(0.015 + 0.005 * k, along, [[1.0, 0.0, 0.0]] * 2), Q, Q) for k in range(3)]
-    assert pairs[-1] is not None and builder.counters.rejected["ambiguous"] == 2
+    assert pairs[-1] is not None and builder.counters.rejected["ambiguous"] == 1
 
 
 def test_stale_and_out_of_order_readings_are_rejected(builder):

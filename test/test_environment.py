@@ -31,6 +31,20 @@ def pair(t: float, dx: float, v: float, f: float, episode: int = 0) -> ContactPa
                        direction=np.array([1.0, 0.0]), episode=episode)
 
 
+class Pairs:
+    """Stands in for the pair builder: each reading gives the next of ``readings`` (lists of pairs); every
+    episode handed out stays live."""
+
+    def __init__(self, readings) -> None:
+        self._readings = iter(readings)
+        self.live_episodes: set[int] = set()
+
+    def update_all(self, *_) -> list[ContactPair]:
+        pairs = next(self._readings)
+        self.live_episodes |= {p.episode for p in pairs}
+        return pairs
+
+
 def test_a_contact_goes_to_the_object_whose_outline_is_nearest_within_the_distance():
     tracks = [track(1, 0.5, 0.0, 0.04), track(2, 0.5, 0.12, 0.05)]
     assert nearest_object(tracks, np.array([0.46, 0.0]), 0.02).id == 1  # on 1's outline
@@ -135,7 +149,7 @@ def test_an_episode_stays_with_its_model_and_the_model_follows_its_object_to_a_n
     model = EnvironmentModel(robot_setup.robot, robot_setup.layout)
     pairs = iter([ContactPair(0.005 * k, 0.001 * k, 0.01, 2.0, np.array([x, 0.0]), np.array([1.0, 0.0]), 0)
                   for k, x in enumerate([0.46, 0.47, 0.50, 0.52])])
-    model.pairs.update = lambda *_: next(pairs)
+    model.pairs = Pairs([p] for p in pairs)
     model._tracks = [track(4, 0.5, 0.0, 0.04)]
     first = model.update_contact(None, None, None)
     assert first.object_id == 4
@@ -187,7 +201,7 @@ def test_the_touched_object_is_moved_to_where_the_contact_says_before_the_next_t
     (before,) = model._tracks
     contact = ContactPair(1.0, 0.02, 0.01, 2.0, before.centre - np.array([before.radius - 0.02, 0.0]),
                           np.array([1.0, 0.0]), 0)  # the object pushed 2 cm along +x
-    model.pairs.update = lambda *_: contact
+    model.pairs = Pairs([[contact]])
     model.update_contact(None, None, None)
     (after,) = model.update_objects(1.0, np.empty((0, 2)), np.array([[0.45, 0.0, 0.02]]))
     assert after.id == before.id
@@ -244,7 +258,7 @@ def test_a_turned_contact_is_not_folded_into_the_model_but_still_places_its_obje
     pairs = iter([ContactPair(0.005, 0.0, 0.01, 2.0, np.array([0.46, 0.0]), np.array([1.0, 0.0]), 0),
                   ContactPair(0.010, 0.001, 0.01, 2.0, np.array([0.5, -0.04]), np.array([1.0, 0.0]), 0,
                               -side, turned=True)])
-    model.pairs.update = lambda *_: next(pairs)
+    model.pairs = Pairs([p] for p in pairs)
     first = model.update_contact(None, None, None)
     assert first.object_id == 4 and first.estimator.pairs == 1
     turned = model.update_contact(None, None, None)
@@ -264,3 +278,20 @@ def test_the_class_compares_the_spring_with_the_force_of_the_same_press():
             model.add(pair(episode + ti, d, vi, 400.0 * d + 5.0 * vi, episode), ClassifierParams())
         assert model.label == "elastic", f"press {episode}"
     assert model.peak_force > 9.0 and model.episode_peak < 2.5
+
+
+def test_two_contacts_at_once_feed_the_models_of_their_own_objects(robot_setup):
+    """A probe wedged between two objects: each contact's pairs go into its own object's model, and a
+    new contact with an object another live episode feeds makes no second series in its model."""
+    model = EnvironmentModel(robot_setup.robot, robot_setup.layout)
+    model._tracks = [track(1, 0.5, 0.0, 0.04), track(2, 0.4, 0.1, 0.04)]
+    on_1 = [ContactPair(0.005 * k, 0.001 * k, 0.01, 3.0, np.array([0.46, 0.0]), np.array([1.0, 0.0]), 1)
+            for k in range(4)]
+    on_2 = [ContactPair(0.005 * k, 0.0, 0.0, 2.0, np.array([0.4, 0.06]), np.array([0.0, 1.0]), 2)
+            for k in range(4)]
+    again_1 = ContactPair(0.02, 0.0, 0.0, 1.0, np.array([0.5, -0.04]), np.array([0.0, 1.0]), 3)
+    model.pairs = Pairs([[on_1[0]], [on_1[1], on_2[1]], [on_1[2], on_2[2], again_1], [on_1[3], on_2[3]]])
+    changed = [model.update_contact(None, None, None) for _ in range(4)]
+    assert all(m is model.models[1] for m in changed), "the most loaded contact's model"
+    assert model.models[1].estimator.pairs == 4 and model.models[2].estimator.pairs == 3
+    assert model.counters.unassigned_pairs == 1 and model.counters.pairs == 8

@@ -35,11 +35,26 @@ Bad data is rejected and counted (``PairCounters``), never folded into a pair:
   a stale reading; a stamp not after the previous one;
 - the table: a contact taxel whose normal points down (n_z < −``table_normal_z``) or whose position is
   within ``table_clearance`` of the table top: the reading is rejected whole;
-- two objects at once: contact taxels more than ``cluster_separation`` apart in the table plane, or
-  two of them whose horizontal normals are more than ``max_normal_angle`` apart;
+- a contact that may be more than one object: its taxels more than ``cluster_separation`` apart in
+  the table plane, or two of them whose horizontal normals are more than ``max_normal_angle`` apart
+  (``ambiguous``; only that contact is rejected, not the reading's others, below);
 - flicker: pairs start after ``confirm_readings`` consecutive usable contact readings (a miss before
   that ends the episode, counted in ``flickers``); once confirmed, more than ``max_gap`` readings in a
   row without a usable contact end it (the next episode restarts Δx).
+
+Several objects at once. Eqs. 5–8 are per object O_m: F_m is the force of the taxels O_m presses,
+Δx_m runs from the start of contact with O_m. A reading's contact taxels are therefore split into
+contacts (``split_contacts``): two taxels are linked when within ``cluster_separation`` of each other
+in the table plane and their horizontal normals within ``max_normal_angle``; a contact is a connected
+group of linked taxels. A reading that is one contact by the rule above stays one (all its taxels are
+linked to each other); one that is not is split where it breaks, and a group that is still ambiguous
+(a chain of links) is rejected. Each contact continues the live episode whose newest point is within
+``cluster_separation`` and newest normal within ``max_normal_angle`` of its own (the smallest angle;
+an episode takes one contact a reading), or begins one; an episode that no contact of the reading
+continues takes a miss. ``update_all`` gives the pairs of every contact of a reading, most loaded
+first; ``update`` the first of them. Before the split such readings were rejected whole: in
+random_28 the probe stayed wedged 8 s between the elastic o1 (contact normal −35°) and the fixed o6
+(55°), every reading was rejected, and o6 never had a model (read as unknown).
 
 A contact that turns: each pair also carries the reading's own contact normal (``normal``, the
 force-weighted horizontal normal of its contact taxels: on a round object it points at the centre).
@@ -111,6 +126,7 @@ class PairCounters:
     pairs: int = 0
     no_contact: int = 0
     episodes: int = 0  # contact episodes begun
+    split: int = 0  # readings whose contact taxels were more than one contact
     flickers: int = 0  # episodes that ended before they were confirmed
     turned: int = 0  # confirmed episodes whose contact normal turned more than max_turn from n
     rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECTIONS, 0))
@@ -118,9 +134,10 @@ class PairCounters:
 
 @dataclass
 class _Episode:
-    """One contact: its first point (world and link frame), the normals summed while confirming, the run
-    and gap lengths."""
+    """One contact: its number, its first point (world and link frame), the normals summed while
+    confirming, the run and gap lengths, its newest point and normal (to match the next reading's)."""
 
+    number: int  # counts from 1 (``PairCounters.episodes`` when it began)
     origin: np.ndarray  # (3,) m, p_m(t₀) in the world frame
     frame: int  # the contact link's frame id
     local: np.ndarray  # (3,) m, p_m(t₀) in that link's frame
@@ -129,6 +146,8 @@ class _Episode:
     gap: int = 0
     direction: np.ndarray | None = None  # (2,) n, fixed at confirmation
     turned: bool = False  # the contact normal has turned more than max_turn from n since
+    last_point: np.ndarray | None = None  # (2,) m, the newest contact point in the table plane
+    last_normal: np.ndarray | None = None  # (2,) the newest force-weighted horizontal normal (not normalised)
 
 
 def horizontal_unit(vectors: np.ndarray) -> np.ndarray:
@@ -147,6 +166,30 @@ def is_ambiguous(positions: np.ndarray, normals: np.ndarray, separation: float, 
     return bool(spread > separation or (directions @ directions.T).min() < math.cos(max_angle))
 
 
+def split_contacts(positions: np.ndarray, normals: np.ndarray, forces: np.ndarray, separation: float,
+                   max_angle: float) -> list[np.ndarray]:
+    """The contact taxels (positions [m], unit normals, (k, 3); forces (k,) [N]) as contacts, index
+    arrays, most loaded first: the connected groups of the graph in which two taxels are linked when
+    within ``separation`` [m] of each other in the table plane and their horizontal normals within
+    ``max_angle`` [rad] (module docstring)."""
+    k = len(forces)
+    planar = positions[:, :2]
+    directions = horizontal_unit(normals)
+    linked = (np.linalg.norm(planar[:, None, :] - planar[None, :, :], axis=2) <= separation) & \
+        (directions @ directions.T >= math.cos(max_angle))
+    group = np.full(k, -1)
+    for seed in range(k):
+        if group[seed] >= 0:
+            continue
+        group[seed], stack = seed, [seed]
+        while stack:
+            for j in np.flatnonzero(linked[stack.pop()] & (group < 0)):
+                group[j] = seed
+                stack.append(j)
+    contacts = [np.flatnonzero(group == g) for g in np.unique(group)]
+    return sorted(contacts, key=lambda rows: -float(forces[rows].sum()))
+
+
 def material_point_motion(robot: RobotModel, data: pin.Data, frame: int, q: np.ndarray, v: np.ndarray,
                           local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World position [m] and linear velocity [m/s] (3,) each of the point ``local`` [m] of link frame
@@ -160,7 +203,8 @@ def material_point_motion(robot: RobotModel, data: pin.Data, frame: int, q: np.n
 
 
 class ContactPairBuilder:
-    """Skin readings and joint states in, ContactPairs out (one per usable reading of a confirmed contact)."""
+    """Skin readings and joint states in, ContactPairs out (one per usable contact of a reading that
+    continues a confirmed episode; several objects at once are several contacts)."""
 
     def __init__(self, robot: RobotModel, layout: SkinLayout, table_height: float,
                  params: PairParams = PairParams()) -> None:
@@ -170,41 +214,79 @@ class ContactPairBuilder:
         self.last_rejection: str | None = None
         self._data = robot.model.createData()  # its own: never disturbs the caller's computations
         self._frame_of_id = {int(i): robot.model.getFrameId(link) for i, link in zip(layout.ids, layout.links)}
-        self._episode: _Episode | None = None
+        self._episodes: list[_Episode] = []
         self._last_stamp = -math.inf
 
     @property
     def in_contact(self) -> bool:
         """Whether a confirmed contact episode is going on."""
-        return self._episode is not None and self._episode.direction is not None
+        return any(e.direction is not None for e in self._episodes)
+
+    @property
+    def live_episodes(self) -> set[int]:
+        """The numbers of the episodes going on (confirmed or not)."""
+        return {e.number for e in self._episodes}
 
     def update(self, reading: TaxelReading, joint_positions: np.ndarray,
                joint_velocities: np.ndarray) -> ContactPair | None:
-        """The pair of one reading with the joint state q [rad], q̇ [rad/s] at its stamp, or None
-        (no contact, or rejected: ``last_rejection`` names the reason, counted in ``counters``)."""
+        """The first (most loaded contact's) pair of ``update_all``, or None."""
+        pairs = self.update_all(reading, joint_positions, joint_velocities)
+        return pairs[0] if pairs else None
+
+    def update_all(self, reading: TaxelReading, joint_positions: np.ndarray,
+                   joint_velocities: np.ndarray) -> list[ContactPair]:
+        """The pairs of one reading with the joint state q [rad], q̇ [rad/s] at its stamp, one per
+        contact of a confirmed episode, most loaded first. Without any, ``last_rejection`` names why
+        (the reading's, or its most loaded contact's reason; counted in ``counters``)."""
         self.last_rejection = None
         contact = reading.subset((reading.status & STATUS_CONTACT) != 0)
         reason = self._rejection(reading, contact, joint_positions, joint_velocities)
         if reason is not None:
             self.counters.rejected[reason] += 1
             self.last_rejection = reason
-            self._miss()
-            return None
+            self._miss(self._episodes)
+            return []
         self._last_stamp = reading.stamp
         if contact.ids.size == 0:
             self.counters.no_contact += 1
-            self._miss()
-            return None
+            self._miss(self._episodes)
+            return []
         q = np.asarray(joint_positions, dtype=float)
         v = np.asarray(joint_velocities, dtype=float)
+        p = self.params
+        groups = split_contacts(contact.positions, contact.normals, contact.force, p.cluster_separation,
+                                p.max_normal_angle)
+        if len(groups) > 1:
+            self.counters.split += 1
+        pairs, reasons, continued = [], [], []
+        for rows in groups:
+            part = contact.subset(rows)
+            if is_ambiguous(part.positions, part.normals, p.cluster_separation, p.max_normal_angle):
+                reasons.append("ambiguous")
+                continue
+            pair, episode = self._pair(part, q, v, continued)
+            continued.append(episode)
+            if pair is None:
+                reasons.append("unconfirmed")
+            else:
+                pairs.append(pair)
+        self._miss([e for e in self._episodes if all(e is not c for c in continued)])
+        for reason in reasons:
+            self.counters.rejected[reason] += 1
+        if not pairs and reasons:
+            self.last_rejection = reasons[0]
+        return pairs
+
+    def _pair(self, contact: TaxelReading, q: np.ndarray, v: np.ndarray,
+              taken: list[_Episode]) -> tuple[ContactPair | None, _Episode]:
+        """The pair of one contact (its taxels) at q, q̇, and its episode (one not in ``taken``); None
+        while the episode is unconfirmed."""
         weights = contact.force / contact.force.sum()
         centroid = weights @ contact.positions
         normal = weights @ horizontal_unit(contact.normals)
-        episode = self._continue(contact, centroid, normal, q)
+        episode = self._continue(contact, centroid, normal, q, taken)
         if episode.direction is None:
-            self.counters.rejected["unconfirmed"] += 1
-            self.last_rejection = "unconfirmed"
-            return None
+            return None, episode
         n = episode.direction
         length = float(np.linalg.norm(normal))
         normal = normal / length if length > 1e-9 else n.copy()
@@ -214,10 +296,11 @@ class ContactPairBuilder:
         point, velocity = material_point_motion(self.robot, self._data, episode.frame, q, v, episode.local)
         force = float(contact.force @ (horizontal_unit(contact.normals) @ n))
         self.counters.pairs += 1
-        return ContactPair(reading.stamp, float((point - episode.origin)[:2] @ n), float(velocity[:2] @ n),
-                           force, centroid[:2].copy(), n.copy(), self.counters.episodes, normal, episode.turned)
+        return ContactPair(contact.stamp, float((point - episode.origin)[:2] @ n), float(velocity[:2] @ n),
+                           force, centroid[:2].copy(), n.copy(), episode.number, normal, episode.turned), episode
 
     def _rejection(self, reading: TaxelReading, contact: TaxelReading, q: np.ndarray, v: np.ndarray) -> str | None:
+        """The reason the whole reading is rejected, or None."""
         values = (np.asarray(q, dtype=float), np.asarray(v, dtype=float), contact.positions, contact.normals,
                   contact.force)
         if not math.isfinite(reading.stamp) or not all(np.all(np.isfinite(x)) for x in values):
@@ -234,8 +317,6 @@ class ContactPairBuilder:
         if np.any(contact.normals[:, 2] < -p.table_normal_z) or \
                 np.any(contact.positions[:, 2] < self.table_height + p.table_clearance):
             return "table"
-        if is_ambiguous(contact.positions, contact.normals, p.cluster_separation, p.max_normal_angle):
-            return "ambiguous"
         return None
 
     def _invalid_near(self, reading: TaxelReading, contact_positions: np.ndarray) -> bool:
@@ -248,35 +329,55 @@ class ContactPairBuilder:
         distance = np.linalg.norm(planar[:, None, :] - contact_positions[None, :, :2], axis=2)
         return bool(np.any(~np.isfinite(distance)) or distance.min() <= self.params.cluster_separation)
 
-    def _continue(self, contact: TaxelReading, centroid: np.ndarray, normal: np.ndarray, q: np.ndarray) -> _Episode:
-        """The episode this contact reading (its taxels, centroid [m], mean horizontal normal) at joint
-        positions q [rad] belongs to (a new one if none, its point fixed on the link), advanced by it."""
-        episode = self._episode
+    def _continue(self, contact: TaxelReading, centroid: np.ndarray, normal: np.ndarray, q: np.ndarray,
+                  taken: list[_Episode]) -> _Episode:
+        """The episode this contact (its taxels, centroid [m], mean horizontal normal) at joint positions
+        q [rad] belongs to, advanced by it: of the live ones not ``taken``, the one whose newest point is
+        within ``cluster_separation`` and newest normal within ``max_normal_angle`` of this contact's
+        (the smallest angle), else a new one, its point fixed on the link."""
+        p = self.params
+        best, best_cos = None, math.cos(p.max_normal_angle)
+        for candidate in self._episodes:
+            if any(candidate is e for e in taken) or \
+                    np.linalg.norm(candidate.last_point - centroid[:2]) > p.cluster_separation:
+                continue
+            cosine = float(_unit(candidate.last_normal) @ _unit(normal))
+            if cosine >= best_cos:
+                best, best_cos = candidate, cosine
+        episode = best
         if episode is None:
             self.counters.episodes += 1
             frame = self._frame_of_id[int(contact.ids[np.argmax(contact.force)])]
             pin.framesForwardKinematics(self.robot.model, self._data, q)
             placement = self._data.oMf[frame]
             local = placement.rotation.T @ (centroid - placement.translation)
-            self._episode = episode = _Episode(origin=centroid.copy(), frame=frame, local=local,
-                                               normal_sum=normal.copy())
+            episode = _Episode(number=self.counters.episodes, origin=centroid.copy(), frame=frame, local=local,
+                               normal_sum=normal.copy())
+            self._episodes.append(episode)
         elif episode.direction is None:
             episode.readings += 1
             episode.normal_sum += normal
         episode.gap = 0
-        if episode.direction is None and episode.readings >= self.params.confirm_readings:
+        episode.last_point, episode.last_normal = centroid[:2].copy(), normal.copy()
+        if episode.direction is None and episode.readings >= p.confirm_readings:
             episode.direction = episode.normal_sum / np.linalg.norm(episode.normal_sum)
         return episode
 
-    def _miss(self) -> None:
-        """A reading without a usable contact: it ends an unconfirmed episode (a flicker) at once, a
-        confirmed one after more than ``max_gap`` in a row."""
-        episode = self._episode
-        if episode is None:
-            return
-        episode.gap += 1
-        if episode.direction is None:
-            self.counters.flickers += 1
-            self._episode = None
-        elif episode.gap > self.params.max_gap:
-            self._episode = None
+    def _miss(self, episodes: list[_Episode]) -> None:
+        """A reading without a usable contact for each of ``episodes``: it ends an unconfirmed one (a
+        flicker) at once, a confirmed one after more than ``max_gap`` in a row."""
+        ended = []
+        for episode in episodes:
+            episode.gap += 1
+            if episode.direction is None:
+                self.counters.flickers += 1
+                ended.append(episode)
+            elif episode.gap > self.params.max_gap:
+                ended.append(episode)
+        self._episodes = [e for e in self._episodes if all(e is not x for x in ended)]
+
+
+def _unit(vector: np.ndarray) -> np.ndarray:
+    """``vector`` / its norm (zero stays zero)."""
+    length = float(np.linalg.norm(vector))
+    return vector / length if length > 1e-12 else vector

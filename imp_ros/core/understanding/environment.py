@@ -5,11 +5,13 @@ Per reading (a calibrated ``TaxelReading`` with the joint state q [rad], q̇ [ra
 1. objects: the proximity hits' surface points (``proximity_points.surface_points``; the table and
    steep rays left out) update the object domain 𝒪(t) (``object_tracker.ObjectTracker``), the points
    of ``object_period`` s of readings at a time (``ObjectBatch``: a batch of refits costs milliseconds, objects move slowly);
-2. contact: the reading's contact taxels give a stimulus–response pair ψ = [Δx, ẋ, F]
-   (``contact_pairs.ContactPairBuilder``, eqs. 5–8), assigned to the object whose circle is
-   nearest to the contact point (within ``assign_distance`` of its outline; else counted
+2. contact: the reading's contact taxels give a stimulus–response pair ψ = [Δx, ẋ, F] per contact
+   (``contact_pairs.ContactPairBuilder.update_all``, eqs. 5–8: a probe wedged between two objects
+   touches each, two contacts, two pairs), each assigned to the object whose circle is
+   nearest to its contact point (within ``assign_distance`` of its outline; else counted
    ``unassigned``: a contact with something not seen yet is not folded into any model, nor is
-   the turned contact of an episode no model took);
+   the turned contact of an episode no model took, nor a second contact with an object whose model
+   another live episode feeds);
 3. model: the object's recursive least squares (``estimation.RecursiveEstimator``, eqs. 9–15)
    takes every pair but those of a turned contact (below) and, every ``estimate_every`` pairs (a
    solve costs ~15 updates), gives θ = [K, D, C] with its covariance, J1 and confidence σ; with
@@ -25,7 +27,11 @@ A new contact episode on an object continues its estimate: Δx restarts with the
 elastic object (back at rest when released) and a movable one (K ≈ 0) both allow. Within an
 episode the pairs stay with the model of its first assigned pair: a pushed object's circle lags
 it, and may be dropped and found again under a new id (the tracker evicts a track the probe stands
-in); the model then moves to the track the contact is on now, if that one has none of its own.
+in); the model then moves to the track the contact is on now, if that one has none of its own. Each
+live episode has its own model: a probe wedged against a second object while still pressing the
+first feeds the second's model with the second contact's pairs, its own n and Δx (before the split,
+the builder rejected every such reading; the object the probe stayed wedged against never had a
+model, random_28's fixed o6).
 A contact that has turned (``ContactPair.turned``: the probe slides round the object, its normal
 more than ``PairParams.max_turn`` from the episode's n) still belongs to the episode's model, but
 its pairs are not folded in: along n they fit no contact model (an elastic object's spring pushed
@@ -196,7 +202,7 @@ class EnvironmentModel:
         self._batch = ObjectBatch(params.object_period)  # for ``update``
         self._tracks: list[Track] = []
         self._statuses: dict[int, str] = {}  # track id → status, from the contact models
-        self._episode: tuple[int, int] | None = None  # (contact episode, id of the model it feeds)
+        self._owners: dict[int, int] = {}  # live contact episode → id of the model it feeds
         self._touched: dict[int, np.ndarray] = {}  # track id → centre [m] its newest contact implies
 
     def tracks(self) -> list[Track]:
@@ -229,30 +235,40 @@ class EnvironmentModel:
 
     def update_contact(self, reading: TaxelReading, joint_positions: np.ndarray,
                        joint_velocities: np.ndarray) -> ObjectContactModel | None:
-        """The reading's contact pair (if any) into the model of the object it touches (the nearest
-        outline of the newest object list); that model, or None."""
-        pair = self.pairs.update(reading, joint_positions, joint_velocities)
-        if pair is None:
-            return None
+        """The reading's contact pairs (one per contact, ``ContactPairBuilder.update_all``) each into the
+        model of the object it touches (the nearest outline of the newest object list); the model of
+        the most loaded contact that fed one, or None."""
+        pairs = self.pairs.update_all(reading, joint_positions, joint_velocities)
+        live = self.pairs.live_episodes
+        self._owners = {e: m for e, m in self._owners.items() if e in live}
+        changed = None
+        for pair in pairs:
+            model = self._take(pair)
+            changed = model if changed is None else changed
+        return changed
+
+    def _take(self, pair: ContactPair) -> ObjectContactModel | None:
+        """One pair into its model (module docstring): that of its episode, else that of the nearest
+        object if no other live episode feeds it; the model, or None (counted ``unassigned``)."""
         self.counters.pairs += 1
         track = nearest_object(self._tracks, pair.point, self.params.assign_distance)
-        owner = self._episode[1] if self._episode is not None and self._episode[0] == pair.episode else None
+        owner = self._owners.get(pair.episode)
         if owner is not None:
             if track is not None and track.id != owner and track.id not in self.models \
                     and all(t.id != owner for t in self._tracks):
                 self.models[track.id] = replace(self.models.pop(owner), object_id=track.id)  # found again
                 self._statuses.pop(owner, None)
-                owner = track.id
+                owner = self._owners[pair.episode] = track.id
             model = self.models[owner]
-        elif track is None or pair.turned:
-            self.counters.unassigned_pairs += 1
+        elif track is None or pair.turned or track.id in self._owners.values():
+            self.counters.unassigned_pairs += 1  # nothing seen there, or the object is another contact's
             return None
         else:
             model = self.models.get(track.id)
             if model is None:
                 model = self.models[track.id] = ObjectContactModel(
                     track.id, RecursiveEstimator(self.params.forgetting, self.params.confidence))
-        self._episode = (pair.episode, model.object_id)
+            self._owners[pair.episode] = model.object_id
         if pair.turned:
             self.counters.turned_pairs += 1
         else:
