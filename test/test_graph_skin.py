@@ -117,3 +117,4 @@ def test_the_understanding_counts_its_pairs_on_diagnostics(post_run):
     last = statuses[-1]
     assert int(last["pairs"]) > 20 and int(last["models"]) == 1
     assert int(last["turned_pairs"]) <= int(last["pairs"]) and int(last["turned_episodes"]) >= 0
+    assert int(last["split_readings"]) == 0, "one post: never two contacts in one reading"

@@ -236,7 +236,8 @@ class UnderstandingNode(Node):
         c = self.model.counters
         values = {"readings": c.readings, "surface_points": c.surface_points, "pairs": c.pairs,
                   "unassigned_pairs": c.unassigned_pairs, "turned_pairs": c.turned_pairs,
-                  "turned_episodes": self.model.pairs.counters.turned, "objects": len(self.model.tracks()),
+                  "turned_episodes": self.model.pairs.counters.turned,
+                  "split_readings": self.model.pairs.counters.split, "objects": len(self.model.tracks()),
                   "models": len(self.model.models), **self.dropped,
                   **{f"pairs_rejected_{k}": v for k, v in self.model.pairs.counters.rejected.items()},
                   **self.timer.summary(), **(self.objects.timer.summary("objects") if self.objects else {})}
