@@ -1,0 +1,48 @@
+"""The perception–motion loop in-process (imp_ros/sim/closed_loop.py) on random layouts it has never
+seen (imp_ros/core/scenario_generation.py), judged by the issue's properties (imp_ros/sim/trial.py):
+the parameters are the shipped ones, for every layout."""
+
+from __future__ import annotations
+
+import pytest
+
+from imp_ros.core.scenario_generation import random_scenario, solvable
+from imp_ros.sim.trial import TrialVerdict, run_trials
+
+RANDOM_LAYOUTS = 20  # the first this many seeds whose layout has a solution
+RANDOM_TIME_LIMIT = 60.0  # s of sim time per layout
+KNOWN_FAILURES = {  # seed: why (docs/BENCHMARKS.md); strict: a fix makes the test fail until this entry goes
+    0: "the target sits in a ring of two elastic and two fixed objects 3.2-3.7 cm apart (the tool: 4 cm); "
+       "every touch is gentle and every class right, but the tool, having pushed the elastic one in front "
+       "of it to its limit and gone round, does not get in within 120 s",
+}
+
+
+def solvable_seeds(count: int) -> list[int]:
+    """The first ``count`` seeds, from 0, whose random layout has a solution (``solvable``)."""
+    seeds, seed = [], 0
+    while len(seeds) < count:
+        if solvable(random_scenario(seed)):
+            seeds.append(seed)
+        seed += 1
+    return seeds
+
+
+SEEDS = solvable_seeds(RANDOM_LAYOUTS)
+
+
+@pytest.fixture(scope="module")
+def random_verdicts() -> dict[int, TrialVerdict]:
+    """The verdicts of the random layouts of ``SEEDS``, run on two worker processes."""
+    scenarios = [random_scenario(seed) for seed in SEEDS]
+    return dict(zip(SEEDS, run_trials(scenarios, RANDOM_TIME_LIMIT, workers=2)))
+
+
+@pytest.mark.parametrize("seed", [pytest.param(seed, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[seed]))
+                                  if seed in KNOWN_FAILURES else seed for seed in SEEDS])
+def test_random_layouts_with_a_solution_are_solved_by_touch_with_the_same_properties(seed, random_verdicts):
+    """1–6 objects of mixed kinds, never seen by the planner's parameters: every target reached, no
+    force above 30 N, gentle first touches, fixed objects touched once and read fixed, operable ones
+    read operable (``trial.judge``)."""
+    verdict = random_verdicts[seed]
+    assert verdict.passed, verdict.failures()
