@@ -81,7 +81,7 @@ POLYGON_SIDES = 16  # an obstacle disc is gone round on the polygon of this many
 _CORNERS = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, POLYGON_SIDES, endpoint=False)), np.sin(a)]) \
     / math.cos(math.pi / POLYGON_SIDES)
 _TOUCH = 1e-9  # m: a segment along a polygon side touches its disc; it is not blocked by it
-_CHEAPEST_FIRST = 3  # each point's cheapest corners ``Roadmap.distance`` tests with the goal, before all
+_CORNERS_PER_ROUND = 8  # ``Roadmap.distance`` tests each point's corners this many at a time, cheapest first
 
 
 def _blocked(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -128,9 +128,9 @@ class Roadmap:
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """d_O(p, g) [m] (m,) for points (m, 2) [m] outside the discs: |p − g| when g is seen from p, else
-        the least |p − c| + d_O(c, g) over the corners c that p sees; ∞ when none leads to g. The goal and
-        each point's ``_CHEAPEST_FIRST`` cheapest corners are tested in one go; only the points that see
-        none of them test every sight line."""
+        the least |p − c| + d_O(c, g) over the corners c that p sees; ∞ when none leads to g. Each
+        point's corners are tested ``_CORNERS_PER_ROUND`` at a time, cheapest first (the goal with the
+        first), until one is in sight: that one is the way."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         direct = np.linalg.norm(self.goal - points, axis=1)
         if not len(self.radii):
@@ -139,20 +139,24 @@ class Roadmap:
             goal = np.broadcast_to(self.goal, points.shape)
             return np.where(_blocked_pairs(points, goal, self.centres, self.radii), np.inf, direct)
         via = np.linalg.norm(points[:, None, :] - self.corners[None, :, :], axis=2) + self.corner_distance[None, :]
-        n, first = len(points), min(_CHEAPEST_FIRST, len(self.corners))
-        cheapest = np.argpartition(via, first - 1, axis=1)[:, :first]  # (n, first): the cheapest, in any order
-        starts = np.vstack([points, np.repeat(points, first, axis=0)])
-        ends = np.vstack([np.broadcast_to(self.goal, points.shape), self.corners[cheapest.ravel()]])
-        blocked = _blocked_pairs(starts, ends, self.centres, self.radii)  # the goal and the cheapest corners at once
-        rows = np.arange(n)[:, None]
-        out = np.where(blocked[:n], np.inf, direct)  # g in sight: no corner does better (triangle inequality)
-        costs = np.where(blocked[n:].reshape(n, first), np.inf, via[rows, cheapest])
-        out = np.minimum(out, costs.min(axis=1))  # the cheapest corner in sight beats every dearer one
-        rest = np.flatnonzero(~np.isfinite(out))
-        if len(rest):  # the rest: every other sight line at once
-            via[rows, cheapest] = np.inf
-            seen = ~_blocked(points[rest], self.corners, self.centres, self.radii)
-            out[rest] = np.where(seen, via[rest], np.inf).min(axis=1)
+        order = np.argsort(via, axis=1)  # each point's corners, cheapest first
+        n, goal = len(points), np.broadcast_to(self.goal, points.shape)
+        out, rows = np.full(n, np.inf), np.arange(n)
+        for start in range(0, len(self.corners), _CORNERS_PER_ROUND):
+            chunk = order[rows, start:start + _CORNERS_PER_ROUND]  # (r, c)
+            starts, ends = np.repeat(points[rows], chunk.shape[1], axis=0), self.corners[chunk.ravel()]
+            if start == 0:  # the goal in the first round: in sight, no corner does better (triangle inequality)
+                starts, ends = np.vstack([points, starts]), np.vstack([goal, ends])
+            blocked = _blocked_pairs(starts, ends, self.centres, self.radii)
+            if start == 0:
+                out, blocked = np.where(blocked[:n], np.inf, direct), blocked[n:]
+            costs = np.where(blocked.reshape(chunk.shape), np.inf, via[rows[:, None], chunk])
+            out[rows] = np.minimum(out[rows], costs.min(axis=1))  # the cheapest corner in sight is the way
+            rows = rows[~np.isfinite(out[rows])]
+            if start + _CORNERS_PER_ROUND < len(self.corners):  # corners that lead nowhere are not tried
+                rows = rows[np.isfinite(via[rows, order[rows, start + _CORNERS_PER_ROUND]])]
+            if not len(rows):
+                break
         return out
 
 
