@@ -22,6 +22,7 @@ planner:
     push_speed: 0.02            # m/s, pushing faster is damped
     contact_force: 0.2          # N, least skin force that is a contact
     release_time: 0.5           # s, a probe ends when the contact has been lost this long
+    push_stall_time: 3.0        # s, a push that gains less than 5 mm in this long is blocked: gone round
     probe_mean_force: 4.0       # N, F₀ (F₀ + F₁ = F_safe)
     probe_force_amplitude: 3.0  # N, F₁ < F₀
     probe_frequency: 0.5        # Hz

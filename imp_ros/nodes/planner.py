@@ -80,6 +80,8 @@ PARAMS = [
     Param("push_speed", 0.02, "pushing faster is damped [m/s]", 0.001, 1.0),
     Param("contact_force", 0.2, "least skin force that is a contact [N]", 0.0, 10.0),
     Param("release_time", 0.5, "a probe ends when the contact has been lost this long [s]", 0.01, 10.0),
+    Param("push_stall_time", 3.0, "a push that gains less than 5 mm in this long is blocked: gone round [s]",
+          0.1, 60.0),
     Param("probe_mean_force", 4.0, "F₀ of the probing force [N]", 0.0, 30.0),
     Param("probe_force_amplitude", 3.0, "F₁ of the probing force [N], below F₀", 0.0, 30.0),
     Param("probe_frequency", 0.5, "f of the probing force [Hz]", 0.01, 10.0),
@@ -128,7 +130,7 @@ class PlannerNode(Node):
                           p["virtual_mass"], self.period, config.tool.radius, p["safe_speed"],
                           p["approach_deceleration"], p["creep_gap"], p["max_damping"], p["touch_force"],
                           p["clearance"], p["repulsion_gain"], p["push_force"], p["push_speed"], p["contact_force"],
-                          p["release_time"], probing),
+                          p["release_time"], probing, p["push_stall_time"]),
             np.array(scenario.targets),
             scenario.target_tolerance,
         )
