@@ -105,11 +105,8 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     cuts = np.where(active, np.minimum(along, caps), caps)
     damping = np.where(active, np.minimum(np.maximum(viscous_gain, cuts / limits), max_damping), viscous_gain)
     bounds = cuts - np.maximum(directions @ external, 0.0)
-    if walls is not None and len(walls):
-        walls = np.asarray(walls, dtype=float).reshape(-1, 2)
-        drive = project_onto_caps(force, np.vstack([directions, walls]), np.r_[bounds, np.zeros(len(walls))])
-    else:
-        drive = project_onto_caps(force, directions, bounds)
+    walls = np.empty((0, 2)) if walls is None else np.asarray(walls, dtype=float).reshape(-1, 2)
+    drive = project_onto_caps(force, np.vstack([directions, walls]), np.r_[bounds, np.zeros(len(walls))])
     return drive - ((damping - viscous_gain) * (directions @ tool_velocity)) @ directions
 
 

@@ -84,32 +84,24 @@ _TOUCH = 1e-9  # m: a segment along a polygon side touches its disc; it is not b
 _CORNERS_PER_ROUND = 8  # ``Roadmap.distance`` tests each point's corners this many at a time, cheapest first
 
 
-def _blocked(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Whether each segment starts[i] → ends[j] passes inside an obstacle disc (n, m), for starts (n, 2),
-    ends (m, 2) [m] and discs (k, 2), (k,) [m]: its point nearest a centre closer than the radius."""
-    dx = ends[None, :, 0] - starts[:, None, 0]  # (n, m)
-    dy = ends[None, :, 1] - starts[:, None, 1]
+def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Whether each segment starts[i] → ends[i] (n, 2) [m] passes inside one of the discs (k, 2), (k,) [m]
+    (n,): its point nearest a centre closer than the radius."""
+    dx, dy = ends[:, 0] - starts[:, 0], ends[:, 1] - starts[:, 1]
     length2 = np.maximum(dx * dx + dy * dy, 1e-18)
-    blocked = np.zeros(dx.shape, dtype=bool)
+    blocked = np.zeros(len(starts), dtype=bool)
     for (cx, cy), radius in zip(centres, radii):
-        ox, oy = cx - starts[:, 0, None], cy - starts[:, 1, None]  # (n, 1): start → centre
+        ox, oy = cx - starts[:, 0], cy - starts[:, 1]  # start → centre
         along = np.minimum(np.maximum((dx * ox + dy * oy) / length2, 0.0), 1.0)
         ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
         blocked |= ex * ex + ey * ey < (radius - _TOUCH) ** 2
     return blocked
 
 
-def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """``_blocked`` for the segments starts[i] → ends[i] only (n,)."""
-    dx, dy = ends[:, 0] - starts[:, 0], ends[:, 1] - starts[:, 1]
-    length2 = np.maximum(dx * dx + dy * dy, 1e-18)
-    blocked = np.zeros(len(starts), dtype=bool)
-    for (cx, cy), radius in zip(centres, radii):
-        ox, oy = cx - starts[:, 0], cy - starts[:, 1]
-        along = np.minimum(np.maximum((dx * ox + dy * oy) / length2, 0.0), 1.0)
-        ex, ey = along * dx - ox, along * dy - oy
-        blocked |= ex * ex + ey * ey < (radius - _TOUCH) ** 2
-    return blocked
+def _blocked(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """``_blocked_pairs`` for every segment starts[i] → ends[j] (n, m), starts (n, 2), ends (m, 2) [m]."""
+    n, m = len(starts), len(ends)
+    return _blocked_pairs(np.repeat(starts, m, axis=0), np.tile(ends, (n, 1)), centres, radii).reshape(n, m)
 
 
 @dataclass(frozen=True)
