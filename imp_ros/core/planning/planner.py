@@ -190,9 +190,10 @@ class ReactivePlanner:
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
         gaps = surface_gaps(tool, objects, p.tool_radius)
-        clearances = self._clearances(goal, objects)
-        obstacles = [Obstacle(o.centre, o.radius + p.tool_radius + c) for o, c in zip(objects, clearances)
-                     if self._inoperable(o)]
+        inoperable = [i for i, o in enumerate(objects) if self._inoperable(o)]
+        clearances = self._clearances(goal, objects, inoperable)
+        obstacles = [Obstacle(objects[i].centre, objects[i].radius + p.tool_radius + clearances[i])
+                     for i in inoperable]
         local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target,
                                   lambda: self._roadmap(goal, obstacles))
         self._previous_target = local
@@ -266,10 +267,11 @@ class ReactivePlanner:
         self._probe = probe
         return probe
 
-    def _clearances(self, goal: np.ndarray, objects: list[ObjectBelief]) -> np.ndarray:
+    def _clearances(self, goal: np.ndarray, objects: list[ObjectBelief], inoperable: list[int]) -> np.ndarray:
         """The clearance [m] (k,) kept from each object (the obstacle discs of g* and the roadmap, the
-        repulsion's and the walls' reach): ``clearance``, the margin for the outline's uncertainty, where
-        the layout leaves room for it; less where it does not:
+        repulsion's and the walls' reach; ``inoperable``: the indices of the inoperable objects):
+        ``clearance``, the margin for the outline's uncertainty, where the layout leaves room for it;
+        less where it does not:
 
         - where the tool at the target is nearer the object's outline (``GOAL_MARGIN`` inside that): a
           target 1–2 cm from an object lay inside its obstacle disc, g* could never reach it and the
@@ -281,7 +283,6 @@ class ReactivePlanner:
           Passages narrower than that stay shut."""
         p = self.params
         out = np.clip(surface_gaps(goal, objects, p.tool_radius) - GOAL_MARGIN, 0.0, p.clearance)
-        inoperable = [i for i, o in enumerate(objects) if self._inoperable(o)]
         if len(inoperable) > 1:
             centres = np.array([objects[i].centre for i in inoperable])
             radii = np.array([objects[i].radius for i in inoperable])
