@@ -157,28 +157,20 @@ def horizontal_unit(vectors: np.ndarray) -> np.ndarray:
     return np.divide(planar, norms, out=np.zeros_like(planar), where=norms > 1e-9)
 
 
-def is_ambiguous(positions: np.ndarray, normals: np.ndarray, separation: float, max_angle: float) -> bool:
-    """Whether contact taxels (positions [m], unit normals, (k, 3)) look like more than one object:
-    table-plane spread above ``separation`` [m] or two horizontal normals more than ``max_angle`` [rad] apart."""
-    planar = positions[:, :2]
-    spread = np.linalg.norm(planar[:, None, :] - planar[None, :, :], axis=2).max()
-    directions = horizontal_unit(normals)
-    return bool(spread > separation or (directions @ directions.T).min() < math.cos(max_angle))
-
-
 def split_contacts(positions: np.ndarray, normals: np.ndarray, forces: np.ndarray, separation: float,
-                   max_angle: float) -> list[np.ndarray]:
-    """The contact taxels (positions [m], unit normals, (k, 3); forces (k,) [N]) as contacts, index
-    arrays, most loaded first: the connected groups of the graph in which two taxels are linked when
-    within ``separation`` [m] of each other in the table plane and their horizontal normals within
-    ``max_angle`` [rad] (module docstring)."""
-    k = len(forces)
+                   max_angle: float) -> list[tuple[np.ndarray, bool]]:
+    """The contact taxels (positions [m], unit normals, (k, 3); forces (k,) [N]) as contacts, most
+    loaded first: the index arrays of the connected groups of the graph in which two taxels are
+    linked when within ``separation`` [m] of each other in the table plane and their horizontal
+    normals within ``max_angle`` [rad] (module docstring), each with whether it is ambiguous: two of
+    its taxels not linked (table-plane spread above ``separation`` or normals more than
+    ``max_angle`` apart, a chain of links: more than one object may be in it)."""
     planar = positions[:, :2]
     directions = horizontal_unit(normals)
     linked = (np.linalg.norm(planar[:, None, :] - planar[None, :, :], axis=2) <= separation) & \
         (directions @ directions.T >= math.cos(max_angle))
-    group = np.full(k, -1)
-    for seed in range(k):
+    group = np.full(len(forces), -1)  # a depth-first walk: on a handful of taxels ~0.15 ms cheaper than scipy's
+    for seed in range(len(forces)):
         if group[seed] >= 0:
             continue
         group[seed], stack = seed, [seed]
@@ -186,8 +178,9 @@ def split_contacts(positions: np.ndarray, normals: np.ndarray, forces: np.ndarra
             for j in np.flatnonzero(linked[stack.pop()] & (group < 0)):
                 group[j] = seed
                 stack.append(j)
-    contacts = [np.flatnonzero(group == g) for g in np.unique(group)]
-    return sorted(contacts, key=lambda rows: -float(forces[rows].sum()))
+    contacts = sorted((np.flatnonzero(group == g) for g in np.unique(group)),
+                      key=lambda rows: -float(forces[rows].sum()))
+    return [(rows, not linked[np.ix_(rows, rows)].all()) for rows in contacts]
 
 
 def material_point_motion(robot: RobotModel, data: pin.Data, frame: int, q: np.ndarray, v: np.ndarray,
@@ -259,12 +252,11 @@ class ContactPairBuilder:
         if len(groups) > 1:
             self.counters.split += 1
         pairs, reasons, continued = [], [], []
-        for rows in groups:
-            part = contact.subset(rows)
-            if is_ambiguous(part.positions, part.normals, p.cluster_separation, p.max_normal_angle):
+        for rows, ambiguous in groups:
+            if ambiguous:
                 reasons.append("ambiguous")
                 continue
-            pair, episode = self._pair(part, q, v, continued)
+            pair, episode = self._pair(contact.subset(rows), q, v, continued)
             continued.append(episode)
             if pair is None:
                 reasons.append("unconfirmed")
