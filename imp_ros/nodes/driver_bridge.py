@@ -26,9 +26,10 @@ happens to be read) and the joint state the taxels are placed with (held past th
 the frame is read before the state published ahead of it). So in lock-step the reader thread
 waits (at most ``lockstep_timeout`` s wall, then goes on and counts ``lockstep_timeouts``) until
 a joint state at or past the frame's instant has arrived, and gives the alignment that instant less
-a 50 µs guard as the arrival time (the first frame also waits until the subscribers the bringup
-counted, ``lockstep_taxel_subscribers`` and ``lockstep_contact_subscribers``, are matched) (joint states are added without an arrival time, so the
-estimate is not advanced by the steady clock, and ``max_clock_age`` is off). Stamps and taxel
+a 50 µs guard as the arrival time (joint states are added without an arrival time, so the
+estimate is not advanced by the steady clock, and ``max_clock_age`` is off); the first frame also
+waits until the subscribers the bringup counted, ``lockstep_taxel_subscribers`` and
+``lockstep_contact_subscribers``, are matched (``runner.wait_for_matched``). Stamps and taxel
 positions are then functions of the frames and states alone. The stale timer is off in lock-step
 (a pause of the wall clock says nothing about the device then), and /skin/taxels keeps
 ``LOCKSTEP_DEPTH`` messages for a slow subscriber (the understanding runs up to the planner's lag
@@ -71,7 +72,7 @@ from imp_ros.core.understanding.proximity_points import MAX_RAY_SLOPE
 from imp_ros.drivers.tacsuit_transport import SerialTransport, Transport, TransportError, UdpTransport
 from imp_ros.nodes.conversions import diagnostics, to_seconds
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
-from imp_ros.nodes.runner import run_node
+from imp_ros.nodes.runner import MATCH_TIMEOUT, run_node, wait_for_matched
 from imp_ros.nodes.skin_messages import to_msg
 
 PARAMS = [
@@ -93,11 +94,10 @@ PARAMS = [
           "this [s of sim time] (0: off, real time)", 0.0, 1.0),
     Param("lockstep_timeout", 0.3, "lock-step: wall time [s] a frame waits for the joint state at its instant",
           0.01, 10.0),
-    Param("lockstep_taxel_subscribers", 0, "lock-step: the first frame waits (up to START_TIMEOUT s) until "
+    Param("lockstep_taxel_subscribers", 0, "lock-step: the first frame waits (up to runner.MATCH_TIMEOUT s) until "
           "/skin/taxels has this many matched subscribers", 0, 100),
     Param("lockstep_contact_subscribers", 0, "lock-step: ... and /skin/contacts this many", 0, 100),
 ]
-START_TIMEOUT = 5.0  # s wall, lock-step: the longest wait of the first frame for its subscribers
 READ_TIMEOUT = 0.1  # s, longest select() wait: bounds the reader's reaction to close()
 REOPEN_PERIOD = 1.0  # s between attempts to reopen a transport that failed
 STALE_PERIOD = 0.1  # s, the stale timer (10 Hz)
@@ -234,17 +234,14 @@ class DriverBridgeNode(Node):
         return frame_arrival(sequence, self.p["lockstep_frame_period"])
 
     def _wait_for_subscribers(self) -> None:
-        """Lock-step, the first frame: DDS matches a subscriber some time after its node said it was ready,
-        and a frame published before would be lost to it (and waited for in vain downstream)."""
-        deadline = time.monotonic() + START_TIMEOUT
-        while self.taxels_pub.get_subscription_count() < self.p["lockstep_taxel_subscribers"] or \
-                self.contacts_pub.get_subscription_count() < self.p["lockstep_contact_subscribers"]:
-            if time.monotonic() > deadline or self._stop.is_set():
-                self.get_logger().warning(f"lock-step: {self.taxels_pub.get_subscription_count()} /skin/taxels and "
-                                          f"{self.contacts_pub.get_subscription_count()} /skin/contacts subscribers "
-                                          f"after {START_TIMEOUT} s: going on")
-                break
-            time.sleep(0.01)
+        """Lock-step, the first frame: until /skin/taxels and /skin/contacts have their subscribers
+        (``runner.wait_for_matched``)."""
+        wanted = [(self.taxels_pub, self.p["lockstep_taxel_subscribers"]),
+                  (self.contacts_pub, self.p["lockstep_contact_subscribers"])]
+        if not wait_for_matched(wanted, self._stop.is_set):
+            self.get_logger().warning(f"lock-step: {self.taxels_pub.get_subscription_count()} /skin/taxels and "
+                                      f"{self.contacts_pub.get_subscription_count()} /skin/contacts subscribers "
+                                      f"after {MATCH_TIMEOUT} s: going on")
         self.subscribers_matched = True
 
     def _transport_failed(self, error: Exception) -> None:

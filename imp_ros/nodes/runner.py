@@ -14,12 +14,14 @@ from __future__ import annotations
 import signal
 import sys
 import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
 
 from imp_ros.core.scenario import ScenarioError
@@ -28,12 +30,28 @@ from imp_ros.nodes.params import ParameterError
 
 
 SPIN_TIMEOUT = 0.1  # s, longest wait of one spin_once: bounds the reaction to a shutdown
+MATCH_TIMEOUT = 5.0  # s wall, lock-step: the longest wait of a node's first output for its subscribers
+MATCH_POLL = 0.01  # s between two looks at the subscriber counts
 _stop = threading.Event()  # set by SIGINT or SIGTERM
 
 
 def running() -> bool:
     """Whether the node should go on: no stop signal yet and the ROS context alive."""
     return not _stop.is_set() and rclpy.ok()
+
+
+def wait_for_matched(wanted: Sequence[tuple[Publisher, int]], stopped: Callable[[], bool] = lambda: False,
+                     timeout: float = MATCH_TIMEOUT) -> bool:
+    """Sleep until each publisher has at least its count of matched subscribers, at most ``timeout`` [s]
+    wall or until ``stopped()``; whether they all have. For a node's first output in lock-step: DDS
+    matches a subscriber some time after its node said it was ready, and a message published before
+    would be lost to it (and waited for in vain downstream). Not on the executor's thread: it sleeps."""
+    deadline = time.monotonic() + timeout
+    while any(publisher.get_subscription_count() < count for publisher, count in wanted):
+        if time.monotonic() > deadline or stopped():
+            return False
+        time.sleep(MATCH_POLL)
+    return True
 
 
 def spin_until_shutdown(node: Node, executor: Executor) -> None:

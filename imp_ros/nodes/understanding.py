@@ -54,7 +54,7 @@ from imp_ros.core.understanding.classification import ClassifierParams
 from imp_ros.core.understanding.environment import EnvironmentModel, EnvironmentParams, ObjectBatch
 from imp_ros.nodes.conversions import diagnostics, to_time_msg
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
-from imp_ros.nodes.runner import run_node
+from imp_ros.nodes.runner import MATCH_TIMEOUT, run_node, wait_for_matched
 from imp_ros.nodes.skin_messages import from_msg
 from imp_ros.nodes.timing import CycleTimer
 
@@ -68,10 +68,9 @@ PARAMS = [
     Param("object_period", 0.05, "the tracker takes this long of surface points at a time [s]", 0.005, 1.0),
     Param("lockstep", False, "lock-step: one thread, published on the readings' stamps (set with the fake "
           "hardware's realtime false)"),
-    Param("lockstep_subscribers", 0, "lock-step: the first publish waits (up to START_TIMEOUT s) until the "
+    Param("lockstep_subscribers", 0, "lock-step: the first publish waits (up to runner.MATCH_TIMEOUT s) until the "
           "objects and contact models have this many matched subscribers", 0, 100),
 ]
-START_TIMEOUT = 5.0  # s wall, lock-step: the longest wait of the first publish for its subscribers
 LOCKSTEP_DEPTH = 200  # lock-step: /skin/taxels queue depth (1 s of frames)
 SWITCH_INTERVAL = 0.0002  # s, Python's thread switch interval in this node (default 0.005)
 CLASS_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2)}
@@ -184,16 +183,13 @@ class UnderstandingNode(Node):
             self.publish_state()
 
     def _wait_for_subscribers(self) -> None:
-        """Lock-step, the first publish: DDS matches a subscriber some time after its node said it was ready,
-        and an output published before would be lost to it (and waited for in vain by the planner)."""
-        deadline = time.monotonic() + START_TIMEOUT
-        while min(self.objects_pub.get_subscription_count(), self.models_pub.get_subscription_count()) \
-                < self.p["lockstep_subscribers"]:
-            if time.monotonic() > deadline:
-                self.get_logger().warning(f"lock-step: the outputs' subscribers not all matched after "
-                                          f"{START_TIMEOUT} s: going on")
-                return
-            time.sleep(0.01)
+        """Lock-step, the first publish: until the objects and contact models have their subscribers
+        (``runner.wait_for_matched``; the planner waits for them)."""
+        count = self.p["lockstep_subscribers"]
+        wanted = [(self.objects_pub, count), (self.models_pub, count)]
+        if not wait_for_matched(wanted):
+            self.get_logger().warning(f"lock-step: the outputs' subscribers not all matched after "
+                                      f"{MATCH_TIMEOUT} s: going on")
 
     def publish_state(self) -> None:
         """Object list, contact models and markers."""
