@@ -104,6 +104,12 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
     run["fake_hardware"]["wait_for_subscribers"] = sum(s.joint_states for s in specs if s.name != "fake_hardware")
     for spec in specs:
         spec.overrides.update(run.get(spec.name, {}))
+    by_name = {s.name: s for s in specs}
+    if "planner" in by_name:  # the frame period its ticks wait on: none without a bridge, else the fake hardware's
+        if "driver_bridge" not in by_name:
+            by_name["planner"].overrides.setdefault("frame_period", 0.0)
+        elif "fake_hardware" in by_name:
+            by_name["planner"].overrides.setdefault("frame_period", skin_frame_period(by_name["fake_hardware"]))
     if args.fast:
         lockstep_overrides(specs)
 
@@ -119,6 +125,12 @@ def param_value(spec: NodeSpec, name: str, default: object) -> object:
     return value
 
 
+def skin_frame_period(hardware: NodeSpec) -> float:
+    """The fake hardware's skin frame period [s]: 1 / its skin_rate, 0 with its skin off."""
+    skin = str(param_value(hardware, "skin", True)).lower() not in ("false", "0")
+    return 1.0 / float(param_value(hardware, "skin_rate", 200.0)) if skin else 0.0
+
+
 def lockstep_overrides(specs: list[NodeSpec]) -> None:
     """``--fast``: every node outside the loop fake hardware → controller → planner runs on sim time
     too (imp_ros/core/lockstep.py): the driver bridge stamps frames with their sensing instants, the
@@ -128,8 +140,7 @@ def lockstep_overrides(specs: list[NodeSpec]) -> None:
     /clock of every state that lock-step once needed are gone: nothing depends on the wall clock)."""
     by_name = {s.name: s for s in specs}
     hardware, understanding = by_name.get("fake_hardware"), by_name.get("understanding")
-    skin = hardware is not None and str(param_value(hardware, "skin", True)).lower() not in ("false", "0")
-    frame_period = 1.0 / float(param_value(hardware, "skin_rate", 200.0)) if skin else 0.0
+    frame_period = skin_frame_period(hardware) if hardware is not None else 0.0
     understanding_period = 1.0 / float(param_value(understanding, "publish_rate", 10.0)) if understanding else 0.0
     # the waits' wall-time limits, each below the one waiting on it: a frame for its joint state (bridge),
     # a tick for its inputs (planner), the command for the tick (controller); long, so that a loaded
@@ -143,7 +154,6 @@ def lockstep_overrides(specs: list[NodeSpec]) -> None:
              "understanding": {"lockstep": True, "lockstep_subscribers": int("planner" in by_name) + also},
              "controller": {"lockstep_timeout": 10.0},
              "planner": {"lockstep": True, "lockstep_timeout": 8.0,
-                         "lockstep_frame_period": frame_period if "driver_bridge" in by_name else 0.0,
                          # 0: no understanding node, nothing to wait for
                          "lockstep_understanding_period": understanding_period if understanding else 0.0}}
     for name, values in extra.items():

@@ -5,6 +5,10 @@
 # real-time priority the bringup says so and the node runs with normal scheduling. joint_states
 # (default true): whether the node subscribes to /joint_states, which the fake hardware waits for.
 # lockstep_realtime_priority: the node's priority with --fast instead.
+# Real-time priorities, highest first, by rate: the fake hardware (it stands in for the arm: starved,
+# its 1 kHz steps overrun), the controller (500 Hz: starved, the arm runs on stale torques), the
+# planner (100 Hz), the driver bridge (200 Hz, but a tick waits for the frame of its own instant: the
+# bridge must come before the planner's other work, not before the loop's).
 # Start order is list order: the recorder first (it subscribes to each topic as it appears), the fake
 # hardware last and with start_when_ready: once every node before it has logged "ready" (it is
 # constructed and spinning), so the clock starts when nobody is still importing and building models.
@@ -18,7 +22,7 @@ nodes:
   - name: controller
     module: imp_ros.nodes.controller
     params: [config/controller.yaml]
-    realtime_priority: 30
+    realtime_priority: 38
   - name: planner
     module: imp_ros.nodes.planner
     params: [config/planner.yaml]
@@ -26,7 +30,7 @@ nodes:
   - name: driver_bridge
     module: imp_ros.nodes.driver_bridge
     params: [config/driver_bridge.yaml]
-    realtime_priority: 20
+    realtime_priority: 36
   - name: understanding
     module: imp_ros.nodes.understanding
     params: [config/understanding.yaml]
@@ -37,5 +41,5 @@ nodes:
   - name: fake_hardware
     module: imp_ros.nodes.fake_hardware
     params: [config/fake_hardware.yaml]
-    realtime_priority: 30
+    realtime_priority: 40
     start_when_ready: true

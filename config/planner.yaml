@@ -23,6 +23,7 @@ planner:
     contact_force: 0.2          # N, least skin force that is a contact
     release_time: 0.5           # s, a probe ends when the contact has been lost this long
     push_stall_time: 3.0        # s, a push that gains less than 5 mm in this long is blocked: gone round
+    squeeze_force: 3.0          # N, a blocked elastic object is gone round pressed with about this much
     probe_mean_force: 4.0       # N, F₀ (F₀ + F₁ = F_safe)
     probe_force_amplitude: 3.0  # N, F₁ < F₀
     probe_frequency: 0.5        # Hz
@@ -33,9 +34,11 @@ planner:
     probe_max_speed: 0.03       # m/s along its line; above it the probe is damped with max_damping
     assign_distance: 0.02       # m
     contact_timeout: 0.05       # s
+    frame_period: 0.005         # s, skin frames are sensed every 1 / skin_rate (0: no skin; the bringup sets it)
+    frame_wait: 0.004           # s of robot time, real time: a tick whose newest contacts are older than half a frame
+                                # period waits this long at most for the next ones (the frame of its own instant)
     # Lock-step (the bringup's --fast sets lockstep and the two periods; imp_ros/core/lockstep.py)
     lockstep: false             # each tick waits for the skin contacts and understanding outputs its sim time calls for
-    lockstep_frame_period: 0.005  # s, skin frames are sensed every 1 / skin_rate (0: no skin)
     lockstep_understanding_period: 0.1  # s, 1 / the understanding's publish_rate (0: no understanding node)
     lockstep_understanding_lag: 0.01    # s, a tick on state t takes the understanding's output of the period of t - lag
     lockstep_timeout: 0.3       # s wall, then the tick goes on without what is missing (below the controller's; --fast sets 8 s)

@@ -16,6 +16,7 @@ import pytest
 from imp_ros.bag.reader import read_topic
 
 REPO = Path(__file__).resolve().parents[1]
+STAMP_ERROR_MS = 1.0  # ms, bound on the driver bridge's error in a frame's sensing stamp (docs/BENCHMARKS.md: 0.05-0.41)
 
 
 @pytest.mark.graph
@@ -41,4 +42,5 @@ def test_controller_reports_a_finite_positive_reaction_latency_in_a_real_time_ru
     assert 0.0 < median <= p99
     segments = [float(last[f"latency_{name}_median_ms"]) for name in ("sensed_to_tick", "tick_to_state",
                                                                       "state_to_command")]
-    assert all(math.isfinite(s) and s >= 0.0 for s in segments), last
+    # the tick takes the frame of its own instant: sensed_to_tick is ~0, off by the bridge's stamp error
+    assert all(math.isfinite(s) and s >= -STAMP_ERROR_MS for s in segments), last

@@ -210,9 +210,9 @@ class DriverBridgeNode(Node):
             readings = ([self.stream.receive_datagram(chunk, arrival, steady)] if udp
                         else self.stream.receive_stream(chunk, arrival, steady))
             for reading in readings:
-                if reading is not None:
-                    self.taxels_pub.publish(to_msg(reading, self.stream.joint_names))
+                if reading is not None:  # the contacts first: the planner's tick waits for them
                     self.contacts_pub.publish(to_msg(reading.sensing(MAX_RAY_SLOPE), self.stream.joint_names))
+                    self.taxels_pub.publish(to_msg(reading, self.stream.joint_names))
                     self.stream.record_latency(time.monotonic() - steady)
 
     def _lockstep_arrival(self, datagram: bytes, clock: float) -> float:

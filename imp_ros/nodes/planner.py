@@ -20,7 +20,7 @@ with it, imp_ros/core/control/reaction_latency.py).
 Lock-step (``lockstep``, set by the bringup's ``--fast``): a tick must depend on sim time only
 (imp_ros/core/lockstep.py). The tick on the state of stamp t waits (the controller waits for it in
 turn) until it has the driver bridge's /skin/contacts of the newest frame sensed at or before t
-(frames every ``lockstep_frame_period``, all sent by the fake hardware before the state t) and the
+(frames every ``frame_period``, all sent by the fake hardware before the state t) and the
 understanding's objects and contact models of the period of t − ``lockstep_understanding_lag``
 (the understanding publishes once per ``lockstep_understanding_period`` of reading time, after the
 first reading of the period), and ticks on exactly those. The messages are kept by frame and
@@ -28,8 +28,16 @@ period index in small logs as they arrive, so a callback costs a dictionary inse
 are ignored. After ``lockstep_timeout`` s of wall time without them the tick goes on with what it
 has and the node logs what was missing (a dead input must not stop the run). The first tick also
 waits until its command and input topics are matched (DDS matches them after the nodes say they
-are ready: a first message lost to it would be waited for in vain). In real time nothing
-waits: the newest of each is used, as they come.
+are ready: a first message lost to it would be waited for in vain).
+
+In real time the newest of each input is used, as it comes, with one wait (``frame_wait``): a tick
+whose newest /skin/contacts (not stale) were sensed more than half a ``frame_period`` before its state is held
+until the next ones come (the fake hardware sends the frame of an instant just after that instant's
+state, so the frame of the tick's own instant is on its way), ``frame_wait`` of robot time at most:
+the first state that much later ticks it on what it has (``late_frames`` on /diagnostics counts
+those). The bridge takes ~1 ms (p99 ~3 ms) to turn a frame into contacts, so a wait of one state
+period (2 ms) is too short half the time. Without the wait each tick uses the frame a period
+older: the command that answers a contact comes ~3 ms later (docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -82,6 +90,7 @@ PARAMS = [
     Param("release_time", 0.5, "a probe ends when the contact has been lost this long [s]", 0.01, 10.0),
     Param("push_stall_time", 3.0, "a push that gains less than 5 mm in this long is blocked: gone round [s]",
           0.1, 60.0),
+    Param("squeeze_force", 3.0, "a blocked elastic object is gone round pressed with about this much [N]", 0.0, 15.0),
     Param("probe_mean_force", 4.0, "F₀ of the probing force [N]", 0.0, 30.0),
     Param("probe_force_amplitude", 3.0, "F₁ of the probing force [N], below F₀", 0.0, 30.0),
     Param("probe_frequency", 0.5, "f of the probing force [Hz]", 0.01, 10.0),
@@ -96,8 +105,10 @@ PARAMS = [
           0.001, 1.0),
     Param("lockstep", False, "lock-step: each tick waits for the skin contacts and understanding outputs its "
           "state's sim time calls for (set with the fake hardware's realtime false)"),
-    Param("lockstep_frame_period", 0.005, "lock-step: a skin frame is sensed every this long [s] "
-          "(1 / the fake hardware's skin_rate; 0: no skin)", 0.0, 1.0),
+    Param("frame_period", 0.005, "a skin frame is sensed every this long [s] (1 / the skin's rate; 0: no skin)",
+          0.0, 1.0),
+    Param("frame_wait", 0.004, "real time: a tick whose newest skin contacts are older than half a frame period "
+          "waits for the next ones, this much robot time at most [s] (0: no wait)", 0.0, 0.1),
     Param("lockstep_understanding_period", 0.1, "lock-step: the understanding publishes once per this much "
           "reading time [s] (1 / its publish_rate; 0: no understanding node)", 0.0, 10.0),
     Param("lockstep_understanding_lag", 0.01, "lock-step: a tick on the state t takes the understanding's "
@@ -130,7 +141,7 @@ class PlannerNode(Node):
                           p["virtual_mass"], self.period, config.tool.radius, p["safe_speed"],
                           p["approach_deceleration"], p["creep_gap"], p["max_damping"], p["touch_force"],
                           p["clearance"], p["repulsion_gain"], p["push_force"], p["push_speed"], p["contact_force"],
-                          p["release_time"], probing, p["push_stall_time"]),
+                          p["release_time"], probing, p["push_stall_time"], p["squeeze_force"]),
             np.array(scenario.targets),
             scenario.target_tolerance,
         )
@@ -161,11 +172,15 @@ class PlannerNode(Node):
         self.last_active = -1
         self.last_state_stamp = -math.inf  # s, robot time of the newest joint state
         self.contact_stamp = 0.0  # s, sensing stamp of the contact of the latest skin_at (0: none)
+        self.late_frames = 0  # real-time ticks whose frame did not come before the next state
 
     def on_state(self, msg: JointState) -> None:
-        """Tick on the first state at or past the next period boundary."""
+        """Tick on the first state at or past the next period boundary (real time: a held tick first)."""
         stamp = to_seconds(msg.header.stamp)
         self.last_state_stamp = max(self.last_state_stamp, stamp)
+        if not self.lockstep and self.waiting is not None and \
+                stamp >= min(self.waiting[1] + self.p["frame_wait"], self.next_tick) - 1e-7:
+            self._tick_held(late=True)  # its frame did not come in time (or the next tick is due)
         if stamp < self.next_tick - 1e-7:
             return
         n = self.robot.dof
@@ -174,13 +189,13 @@ class PlannerNode(Node):
             self.bad_states += 1
             return
         self.next_tick = (math.floor(stamp / self.period + 1e-6) + 1) * self.period
+        if self.lockstep and self.waiting is not None:  # a later tick's state: the controller stopped waiting
+            self._tick_waiting("a later state came")
+        self.waiting = (msg, stamp, q, v, time.monotonic())
         if self.lockstep:
-            if self.waiting is not None:  # a later tick's state: the controller stopped waiting for this one
-                self._tick_waiting("a later state came")
-            self.waiting = (msg, stamp, q, v, time.monotonic())
             self._try_waiting()
-            return
-        self.tick_on(msg, stamp, q, v)
+        elif not self._frame_due(stamp):
+            self._tick_held()
 
     def tick_on(self, msg: JointState, stamp: float, q: np.ndarray, v: np.ndarray) -> None:
         """One tick on the state ``msg`` (stamp [s], q [rad], q̇ [rad/s]) with the inputs held now."""
@@ -223,11 +238,29 @@ class PlannerNode(Node):
         """The newest pressed taxels (lock-step: kept by frame index; stale ones ignored)."""
         if not self.lockstep:
             self.contacts = msg
+            if self.waiting is not None and not self._frame_due(self.waiting[1]):
+                self._tick_held()
             return
-        if msg.stale or self.p["lockstep_frame_period"] <= 0.0:
+        if msg.stale or self.p["frame_period"] <= 0.0:
             return
-        self.contact_log.add(frame_of(to_seconds(msg.header.stamp), self.p["lockstep_frame_period"]), msg)
+        self.contact_log.add(frame_of(to_seconds(msg.header.stamp), self.p["frame_period"]), msg)
         self._try_waiting()
+
+    def _frame_due(self, stamp: float) -> bool:
+        """Real time: whether a tick on the state of ``stamp`` [s] waits for a newer skin frame than it has."""
+        period = self.p["frame_period"]
+        if self.p["frame_wait"] <= 0.0 or period <= 0.0:
+            return False
+        # none yet, or stale: no frame is on its way (a graph without a skin must not wait at every tick)
+        return self.contacts is not None and not self.contacts.stale and \
+            stamp - to_seconds(self.contacts.header.stamp) > period / 2
+
+    def _tick_held(self, late: bool = False) -> None:
+        """Real time: tick the held state on the inputs held now (``late``: its frame did not come in time)."""
+        msg, stamp, q, v, _ = self.waiting
+        self.waiting = None
+        self.late_frames += late
+        self.tick_on(msg, stamp, q, v)
 
     # --- lock-step ------------------------------------------------------------------------------
     def _setup_lockstep(self) -> None:
@@ -251,7 +284,7 @@ class PlannerNode(Node):
     def _due(self, stamp: float) -> tuple[int, int]:
         """The frame index and the understanding period a tick on the state of ``stamp`` [s] takes (frame
         < 1, period < 0: none yet)."""
-        frame = frames_due(stamp, self.p["lockstep_frame_period"]) if self.p["lockstep_frame_period"] > 0.0 else 0
+        frame = frames_due(stamp, self.p["frame_period"]) if self.p["frame_period"] > 0.0 else 0
         period = self.p["lockstep_understanding_period"]
         return frame, (period_due(stamp - self.p["lockstep_understanding_lag"], period) if period > 0.0 else -1)
 
@@ -273,7 +306,7 @@ class PlannerNode(Node):
             return True
         if self.matched_since is None:
             inputs = {sub.topic_name: sub.get_publisher_count() for sub in self.subscriptions}
-            needed = (["/skin/contacts"] if self.p["lockstep_frame_period"] > 0.0 else []) + \
+            needed = (["/skin/contacts"] if self.p["frame_period"] > 0.0 else []) + \
                 (["/understanding/objects", "/understanding/contact_models"]
                  if self.p["lockstep_understanding_period"] > 0.0 else [])
             commands = self.force_pub.get_subscription_count() + self.delta_v_pub.get_subscription_count()
@@ -365,7 +398,8 @@ class PlannerNode(Node):
     def publish_diagnostics(self) -> None:
         """Tick compute time and wall-clock period jitter on /diagnostics."""
         values: dict[str, object] = {"ticks": self.tick_count, "bad_joint_states": self.bad_states,
-                                     "active_target": self.planner.active_target, **self.timer.summary()}
+                                     "active_target": self.planner.active_target, "late_frames": self.late_frames,
+                                     **self.timer.summary()}
         walls = np.fromiter(self.tick_walls, float)
         if walls.size > 2:
             jitter = np.abs(np.diff(walls) - self.period) * 1e3

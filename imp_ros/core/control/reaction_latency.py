@@ -14,7 +14,8 @@ computed from a planner tick counts (later ones reuse the same F*); a tick witho
 (t_c = 0) gives no sample. The latency splits into three segments, each read on its own:
 
     sensed_to_tick    t_p − t_c            robot time: the contact's age at the planner's tick (the phase of
-                                           skin frames against ticks, the bridge, the planner's queue)
+                                           skin frames against ticks; ~0 when the tick waits for the frame
+                                           of its own instant, off by the bridge's stamp error, ± ~0.5 ms)
     tick_to_state     t_s − t_p            robot time: state periods until the controller's state that
                                            first used that tick's F* (the planner's compute and delivery
                                            race the next state)
