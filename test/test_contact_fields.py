@@ -278,6 +278,30 @@ def test_the_roadmap_distance_is_the_way_round_and_infinite_where_the_target_is_
     assert not np.isfinite(roadmap(np.array([0.3, 0.0]), ring).distance(np.array([[-0.3, 0.0]]))).any()
 
 
+def test_the_roadmaps_nearest_point_is_the_least_distance_plus_penalty_of_all_of_them():
+    """``Roadmap.nearest`` (branch and bound over the points) picks what the full look-up would, on random
+    layouts of 1-15 discs with the target in the open, behind them or shut in, ties to the first."""
+    rng = np.random.default_rng(7)
+    tried = shut = 0
+    ring = [Obstacle(np.array([0.3 + 0.15 * math.cos(a), 0.15 * math.sin(a)]), 0.08) for a in np.arange(8) * math.pi / 4]
+    for trial in range(300):
+        k = int(rng.integers(1, 16))
+        discs = [Obstacle(rng.uniform(-0.15, 0.15, 2), float(rng.uniform(0.03, 0.08))) for _ in range(k)]
+        if trial % 10 == 0:  # the target shut in by a ring of discs
+            discs = discs[:3] + ring
+        ways = roadmap(np.array([0.3, 0.0]) if trial % 10 == 0 else rng.uniform(-0.3, 0.3, 2), discs)
+        points = rng.uniform(-0.3, 0.5, (int(rng.integers(1, 40)), 2))
+        points = points[[all(np.linalg.norm(p - d.centre) > d.radius for d in discs) for p in points]]
+        if not len(points):
+            continue
+        penalty = 0.01 * rng.integers(0, 2, len(points))
+        cost = ways.distance(points) + penalty
+        expected = int(np.argmin(cost)) if np.isfinite(cost).any() else None
+        assert ways.nearest(points, penalty) == expected
+        tried, shut = tried + 1, shut + (expected is None)
+    assert tried > 200 and shut > 0
+
+
 def test_a_fixed_object_within_the_clearance_is_not_pressed_when_an_unknown_neighbours_cap_cuts_the_drive():
     """The tool in a gap narrower than itself, against a fixed object it has probed, 2 mm from an unknown
     one, the target past the gap (random layout 2): the cap towards the unknown object took the
@@ -402,3 +426,34 @@ def test_an_operable_object_the_tool_does_not_advance_into_is_gone_round():
     for k, t in enumerate(np.arange(0.0, 2 * P.push_stall_time, 0.01)):  # advancing 1 cm/s: a push
         moving.tick(np.array([0.52 + 0.01 * t, 0.0]), 0.01 * X, float(t), [spring], touch)
     assert moving.blocking == set()
+
+
+def test_a_blocking_elastic_object_is_held_off_from_its_squeezed_outline_so_the_tool_may_squeeze_past_it():
+    """Random layout 0: the tool 6.6 mm from an elastic object it pushed with push_force (blocking, K̂
+    201 N/m), in a 3.7 cm gap (the tool: 4 cm) to an unknown neighbour it is about to push: the full
+    disc's repulsion (clearance 2 cm) drove it back out of the gap with ~4 N; the disc squeezed by
+    squeeze_force / K̂ (1.5 cm) is 2.1 cm off, beyond the clearance, and the tool is not driven off."""
+    from dataclasses import replace
+
+    elastic = ObjectBelief(1, np.array([0.5787, 0.1833]), 0.0486, "elastic", 0.9, 201.0, 10.0, 0.0)
+    tool = np.array([0.608, 0.114])
+    away = (tool - elastic.centre) / np.linalg.norm(tool - elastic.centre)
+    goal = tool + 0.2 * np.array([-away[1], away[0]])  # the target along the outline: no drive off it
+
+    def off(params: PlannerParams) -> float:
+        planner = ReactivePlanner(params, goal[None, :], 0.005)
+        planner.blocking.add(elastic.id)
+        return float(planner.tick(tool, np.zeros(2), 0.0, [elastic]).force @ away)
+
+    assert off(replace(P, squeeze_force=0.0)) > 3.0, "the full disc repels"
+    assert abs(off(P)) < 1e-6, "the squeezed one does not"
+
+
+def test_the_squeezed_disc_shrinks_by_the_give_under_the_squeeze_force_and_by_half_its_radius_at_most():
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    soft, stiff, unblocked = (ObjectBelief(i, np.array([0.5, 0.1 * i]), 0.04, "elastic", 0.9, stiffness=k)
+                              for i, k in ((1, 10.0), (2, 600.0), (3, 600.0)))
+    fixed, movable = ObjectBelief(4, np.zeros(2), 0.04, "fixed"), ObjectBelief(5, np.ones(2), 0.04, "movable")
+    planner.blocking |= {1, 2, 4, 5}
+    radii = [o.radius for o in planner._squeezed([soft, stiff, unblocked, fixed, movable])]
+    assert radii == pytest.approx([0.02, 0.04 - P.squeeze_force / 600.0, 0.04, 0.04, 0.04])

@@ -11,11 +11,7 @@ from imp_ros.sim.trial import TrialVerdict, run_trials
 
 RANDOM_LAYOUTS = 20  # the first this many seeds whose layout has a solution
 RANDOM_TIME_LIMIT = 60.0  # s of sim time per layout
-KNOWN_FAILURES = {  # seed: why (docs/BENCHMARKS.md); strict: a fix makes the test fail until this entry goes
-    0: "the target sits in a ring of two elastic and two fixed objects 3.2-3.7 cm apart (the tool: 4 cm); "
-       "every touch is gentle and every class right, but the tool, having pushed the elastic one in front "
-       "of it to its limit and gone round, does not get in within 120 s",
-}
+KNOWN_FAILURES: dict[int, str] = {}  # seed: why (docs/BENCHMARKS.md); strict: a fix makes the test fail until it goes
 
 
 def solvable_seeds(count: int) -> list[int]:

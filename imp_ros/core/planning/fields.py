@@ -62,9 +62,12 @@ def cruise_speed(attraction_gain: float, viscous_gain: float, energy_radius: flo
     return attraction_gain * energy_radius / viscous_gain
 
 
-def approach_speed_limit(gap: float, cruise: float, safe_speed: float, deceleration: float, creep_gap: float) -> float:
-    """v_lim(d) [m/s] towards an unknown object at a gap d [m] (module docstring)."""
-    return min(cruise, math.sqrt(safe_speed**2 + 2.0 * deceleration * max(0.0, gap - creep_gap)))
+def approach_speed_limit(gap: float | np.ndarray, cruise: float, safe_speed: float | np.ndarray, deceleration: float,
+                         creep_gap: float) -> np.ndarray:
+    """v_lim(d) [m/s] towards an unknown object at a gap d [m] (module docstring); elementwise over arrays
+    of gaps and safe speeds."""
+    room = np.maximum(0.0, np.subtract(gap, creep_gap))
+    return np.minimum(cruise, np.sqrt(np.square(safe_speed) + 2.0 * deceleration * room))
 
 
 def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.ndarray, speed_limits: np.ndarray,

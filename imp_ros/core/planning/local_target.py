@@ -51,18 +51,16 @@ def free_mask(tool: np.ndarray, points: np.ndarray, obstacles: list[Obstacle]) -
     if not obstacles:
         return np.ones(len(points), dtype=bool)
     centres = np.array([o.centre for o in obstacles])  # (k, 2)
-    radii = np.array([o.radius for o in obstacles])  # (k,)
-    segments = points - tool  # (m, 2)
-    length2 = np.einsum("ij,ij->i", segments, segments)[:, None]  # (m, 1)
-    to_centre = centres - tool  # (k, 2)
-    along = np.clip(segments @ to_centre.T / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)  # (m, k)
-    apart = tool + along[:, :, None] * segments[:, None, :] - centres  # (m, k, 2): nearest point − centre
-    clear = np.einsum("mkj,mkj->mk", apart, apart) >= radii**2
-    tool_inside = np.einsum("kj,kj->k", to_centre, to_centre) < radii**2  # (k,)
-    reachable = np.where(tool_inside, along == 0.0, clear)
-    offset = points[:, None, :] - centres
-    outside = np.einsum("mkj,mkj->mk", offset, offset) >= radii**2
-    return (reachable & outside).all(axis=1)
+    radii2 = np.array([o.radius for o in obstacles])[None, :] ** 2  # (1, k)
+    dx, dy = (points[:, 0] - tool[0])[:, None], (points[:, 1] - tool[1])[:, None]  # (m, 1): the moves
+    ox, oy = (centres[:, 0] - tool[0])[None, :], (centres[:, 1] - tool[1])[None, :]  # (1, k): tool → centre
+    length2 = dx * dx + dy * dy
+    along = np.clip((dx * ox + dy * oy) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)  # (m, k)
+    ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
+    tool_inside = ox * ox + oy * oy < radii2  # (1, k)
+    reachable = np.where(tool_inside, along == 0.0, ex * ex + ey * ey >= radii2)
+    px, py = dx - ox, dy - oy  # point − centre
+    return (reachable & (px * px + py * py >= radii2)).all(axis=1)
 
 
 def free(tool: np.ndarray, point: np.ndarray, obstacles: list[Obstacle]) -> bool:
@@ -82,20 +80,27 @@ _CORNERS = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, POLYGON_SI
     / math.cos(math.pi / POLYGON_SIDES)
 _TOUCH = 1e-9  # m: a segment along a polygon side touches its disc; it is not blocked by it
 _CORNERS_PER_ROUND = 8  # ``Roadmap.distance`` tests each point's corners this many at a time, cheapest first
+_POINTS_PER_BATCH = 4  # ``Roadmap.nearest`` looks up this many points at a time
+_PAIRS_PER_CHUNK = 16384  # ``_blocked_pairs`` tests this many segment–disc pairs at a time (the arrays it holds)
 
 
 def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Whether each segment starts[i] → ends[i] (n, 2) [m] passes inside one of the discs (k, 2), (k,) [m]
-    (n,): its point nearest a centre closer than the radius."""
-    dx, dy = ends[:, 0] - starts[:, 0], ends[:, 1] - starts[:, 1]
-    length2 = np.maximum(dx * dx + dy * dy, 1e-18)
-    blocked = np.zeros(len(starts), dtype=bool)
-    for (cx, cy), radius in zip(centres, radii):
-        ox, oy = cx - starts[:, 0], cy - starts[:, 1]  # start → centre
-        along = np.minimum(np.maximum((dx * ox + dy * oy) / length2, 0.0), 1.0)
+    (n,): its point nearest a centre closer than the radius. Segments against all discs at once, in
+    chunks of at most ``_PAIRS_PER_CHUNK`` segment–disc pairs."""
+    out = np.zeros(len(starts), dtype=bool)
+    if not len(radii):
+        return out
+    limit2 = ((radii - _TOUCH) ** 2)[None, :]  # (1, k)
+    step = max(1, _PAIRS_PER_CHUNK // len(radii))
+    for first in range(0, len(starts), step):
+        start, end = starts[first:first + step], ends[first:first + step]
+        dx, dy = (end[:, 0] - start[:, 0])[:, None], (end[:, 1] - start[:, 1])[:, None]  # (c, 1)
+        ox, oy = centres[None, :, 0] - start[:, 0, None], centres[None, :, 1] - start[:, 1, None]  # (c, k): → centre
+        along = np.clip((dx * ox + dy * oy) / np.maximum(dx * dx + dy * dy, 1e-18), 0.0, 1.0)
         ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
-        blocked |= ex * ex + ey * ey < (radius - _TOUCH) ** 2
-    return blocked
+        out[first:first + step] = (ex * ex + ey * ey < limit2).any(axis=1)
+    return out
 
 
 def _blocked(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -120,19 +125,47 @@ class Roadmap:
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """d_O(p, g) [m] (m,) for points (m, 2) [m] outside the discs: |p − g| when g is seen from p, else
-        the least |p − c| + d_O(c, g) over the corners c that p sees; ∞ when none leads to g. Each
-        point's corners are tested ``_CORNERS_PER_ROUND`` at a time, cheapest first (the goal with the
-        first), until one is in sight: that one is the way."""
+        the least |p − c| + d_O(c, g) over the corners c that p sees; ∞ when none leads to g."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        direct = np.linalg.norm(self.goal - points, axis=1)
+        return self._distance(points, self._via(points))
+
+    def nearest(self, points: np.ndarray, penalty: np.ndarray) -> int | None:
+        """The index of the point (m, 2) [m] with the least d_O + ``penalty`` [m] (m,) (the first of
+        equals), None when none leads to g. Branch and bound: the points are taken ``_POINTS_PER_BATCH``
+        at a time, in the order of a lower bound (d_O with every corner in sight), until the bound of
+        the next batch is above the best found; the bound is d_O itself where the cheapest way is in
+        sight, so one batch is the rule."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        via = self._via(points)
+        bound = np.minimum(np.hypot(*(self.goal - points).T), via.min(axis=1, initial=np.inf)) + penalty
+        order = np.argsort(bound, kind="stable")
+        best, best_cost = None, np.inf
+        for first in range(0, len(order), _POINTS_PER_BATCH):
+            batch = order[first:first + _POINTS_PER_BATCH]
+            if bound[batch[0]] > best_cost or not np.isfinite(bound[batch[0]]):
+                break
+            cost = self._distance(points[batch], via[batch]) + penalty[batch]
+            for index, value in zip(batch, cost):
+                if value < best_cost or (value == best_cost and best is not None and index < best):
+                    best, best_cost = int(index), float(value)
+        return best
+
+    def _via(self, points: np.ndarray) -> np.ndarray:
+        """|p − c| + d_O(c, g) [m] (m, n) for the points (m, 2) and every corner c, in sight or not."""
+        return np.hypot(points[:, None, 0] - self.corners[None, :, 0], points[:, None, 1] - self.corners[None, :, 1]) \
+            + self.corner_distance[None, :]
+
+    def _distance(self, points: np.ndarray, via: np.ndarray) -> np.ndarray:
+        """``distance`` with the points' ``_via``: each point's corners are tested ``_CORNERS_PER_ROUND``
+        at a time, cheapest first (the goal with the first), until one is in sight: that one is the way."""
+        direct = np.hypot(*(self.goal - points).T)
+        goal = np.broadcast_to(self.goal, points.shape)
         if not len(self.radii):
             return direct
         if not len(self.corners):
-            goal = np.broadcast_to(self.goal, points.shape)
             return np.where(_blocked_pairs(points, goal, self.centres, self.radii), np.inf, direct)
-        via = np.linalg.norm(points[:, None, :] - self.corners[None, :, :], axis=2) + self.corner_distance[None, :]
         order = np.argsort(via, axis=1)  # each point's corners, cheapest first
-        n, goal = len(points), np.broadcast_to(self.goal, points.shape)
+        n = len(points)
         out, rows = np.full(n, np.inf), np.arange(n)
         for start in range(0, len(self.corners), _CORNERS_PER_ROUND):
             chunk = order[rows, start:start + _CORNERS_PER_ROUND]  # (r, c)
@@ -187,19 +220,23 @@ def free_local_target(tool: np.ndarray, goal: np.ndarray, energy_radius: float, 
     roadmap to ``goal`` round ``obstacles`` (``roadmap``; built here when not given), asked for only
     when g is out of sight."""
     direct = local_target(tool, goal, energy_radius)
-    if not obstacles or free_mask(tool, np.array([direct, goal]), obstacles).all():
+    if not obstacles:
+        return direct
+    candidates = np.vstack([goal, direct, tool + energy_radius * _RING])  # one sight test for g and them all
+    reachable = free_mask(tool, candidates, obstacles)
+    if reachable[:2].all():
         return direct  # g in sight: d_O = |p − g|, least at g's projection on ε
     ways = roadmap(goal, obstacles) if ways is None else ways()
-    candidates = np.vstack([direct[None, :], tool + energy_radius * _RING])
-    candidates = candidates[free_mask(tool, candidates, obstacles)]
+    candidates = candidates[1:][reachable[1:]]
     if not len(candidates):
         return tool.copy()
-    cost = ways.distance(candidates)
-    if not np.isfinite(cost).any():
-        cost = np.linalg.norm(goal - candidates, axis=1)
+    penalty = np.zeros(len(candidates))
     if previous is not None:
         preferred = side(tool, goal, previous[None, :])[0]
         if preferred != 0.0:
             sides = side(tool, goal, candidates)
-            cost = cost + SIDE_HYSTERESIS * ((sides != preferred) & (sides != 0.0))
-    return candidates[int(np.argmin(cost))].copy()
+            penalty = SIDE_HYSTERESIS * ((sides != preferred) & (sides != 0.0))
+    best = ways.nearest(candidates, penalty)
+    if best is None:  # no way round the known obstacles: the straight line decides
+        best = int(np.argmin(np.linalg.norm(goal - candidates, axis=1) + penalty))
+    return candidates[best].copy()

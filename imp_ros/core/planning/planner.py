@@ -27,7 +27,12 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
              object slips off the tool, what held it back is gone: no lunge); an operable object
              that the skin feels pressed with ``push_force`` does not give way enough (an elastic
              one at K Δx = push_force) and is from then on treated as inoperable (``blocking``); so is
-             one the tool has not advanced ``PUSH_PROGRESS`` into for ``push_stall_time``
+             one the tool has not advanced ``PUSH_PROGRESS`` into for ``push_stall_time``. A blocking
+             elastic object still gives way sideways: it is gone round on its disc shrunk by
+             ``squeeze_force`` / K̂ (``_squeezed``, half its radius at most), so the tool squeezes
+             past it pressing it with about that force where a passage is narrower than the tool (a
+             ring of two elastic and two fixed objects 3.2–3.7 cm apart round the target, the tool
+             4 cm across: with their full discs the target was shut in, random layout 0)
            + each inoperable object's repulsion from its o*       (``fields.repulsive_force``, eqs. 26–27),
              before the viscous fields too (a repulsion must not push the tool into an unknown object);
              within ``clearance`` of it, the drive is projected with the viscous fields' caps so that
@@ -68,6 +73,7 @@ ROADMAP_TOLERANCE = 0.005  # m, an obstacle or goal moved by less keeps the road
 PUSH_PROGRESS = 0.005  # m along the push: a push that gains less than this in push_stall_time has stalled
 GOAL_MARGIN = 1e-4  # m, the target lies this far outside an obstacle disc shrunk to hold it out
 MIN_CLEARANCE = 0.005  # m, a passage between inoperable objects is open with this much on either side of the tool
+MAX_SQUEEZE = 0.5  # share of its radius a blocking elastic object's disc is shrunk by at most (``_squeezed``)
 
 
 @dataclass(frozen=True)
@@ -95,6 +101,7 @@ class PlannerParams:
     release_time: float = 0.5  # s, a probe ends when the contact has been lost this long
     probing: ProbingParams = field(default_factory=ProbingParams)
     push_stall_time: float = 3.0  # s, a push that gains less than PUSH_PROGRESS in this long is blocked
+    squeeze_force: float = 3.0  # N, a blocking elastic object is gone round pressed with about this much
 
 
 @dataclass(frozen=True)
@@ -185,7 +192,7 @@ class ReactivePlanner:
         p = self.params
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
         contact = contact if contact is not None and contact.force >= p.contact_force else None
-        objects = self._with_decisions(objects)
+        objects = self._squeezed(self._with_decisions(objects))
         by_id = {o.id: o for o in objects}
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
@@ -202,8 +209,8 @@ class ReactivePlanner:
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             intent = PERCEIVE
         else:
-            force = self._approach_force(tool, tool_velocity, time, goal, local, objects, gaps, clearances, contact,
-                                         touched, unexplained)
+            force = self._approach_force(tool, tool_velocity, time, goal, local, objects, gaps, clearances,
+                                         np.isin(np.arange(len(objects)), inoperable), contact, touched, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         return PlannerOutput(
@@ -238,6 +245,13 @@ class ReactivePlanner:
                 self.decided.setdefault(o.id, o.label)
         return [replace(o, label=self.decided[o.id]) if self.decided.get(o.id, o.label) != o.label else o
                 for o in objects]
+
+    def _squeezed(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
+        """The objects with each blocking elastic one's disc shrunk by what it gives way under
+        ``squeeze_force``: squeeze_force / K̂ (K̂ estimated, > 0), ``MAX_SQUEEZE`` of its radius at most."""
+        force = self.params.squeeze_force
+        return [replace(o, radius=o.radius - min(force / o.stiffness, MAX_SQUEEZE * o.radius))
+                if o.id in self.blocking and o.label == "elastic" and o.stiffness > 0.0 else o for o in objects]
 
     def _inoperable(self, belief: ObjectBelief) -> bool:
         return belief.inoperable or belief.id in self.not_understood or belief.id in self.blocking
@@ -295,10 +309,11 @@ class ReactivePlanner:
 
     def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float, goal: np.ndarray,
                         local: np.ndarray, objects: list[ObjectBelief], gaps: np.ndarray, clearances: np.ndarray,
-                        contact: Contact | None, touched: ObjectBelief | None,
+                        inoperable: np.ndarray, contact: Contact | None, touched: ObjectBelief | None,
                         unexplained: np.ndarray | None) -> np.ndarray:
         """F* of the intent s_p (module docstring) at ``time`` [s]; ``gaps`` [m] from the tool's surface to
-        each object, ``clearances`` [m] kept from each (``_clearances``)."""
+        each object, ``clearances`` [m] kept from each (``_clearances``), ``inoperable`` whether each is
+        (the touched object may become so here: ``blocking``)."""
         p = self.params
         cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
         drive = attractive_force(tool, local, p.attraction_gain)
@@ -326,37 +341,39 @@ class ReactivePlanner:
             drive = drive + (cut - along) * n
         elif contact is None or touched is not None:  # lost, or on an object not pushed: the push is over
             self._push = None  # (a contact no object explains, the track dropped for a tick, keeps it)
-        directions, limits = [], []  # the unknown objects' viscous fields, applied jointly (fields.limit_towards)
-        walls = []  # the inoperable objects within the clearance: never pressed (fields.holding_off)
-        for index in np.argsort(gaps, kind="stable"):
-            belief, gap = objects[index], float(gaps[index])
-            if gap >= p.energy_radius:
-                break
-            inoperable = self._inoperable(belief)
-            if belief.unknown and not inoperable:
-                directions.append(towards(tool, belief.centre))
-                limits.append(approach_speed_limit(gap, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
-            elif inoperable:
-                centre = hausdorff_point(belief, tool, goal, p.energy_radius)
-                if centre is not None:
-                    drive = drive + repulsive_force(tool, centre, gap, float(clearances[index]), p.repulsion_gain)
-                if gap < clearances[index]:
-                    walls.append(towards(tool, belief.centre))
-            elif touched is None or belief.id != touched.id:  # operable, not the one pushed now: met at push_speed
-                directions.append(towards(tool, belief.centre))
-                limits.append(approach_speed_limit(gap, cruise, p.push_speed, p.approach_deceleration, p.creep_gap))
+        # the objects within ε, nearest first: the viscous fields of the unknown ones and of the operable ones
+        # not pushed now (met at push_speed), applied jointly (fields.limit_towards); the repulsion of the
+        # inoperable ones within their clearance, which are walls too, never pressed (fields.holding_off)
+        near = np.argsort(gaps, kind="stable")
+        near = near[gaps[near] < p.energy_radius]
+        beliefs = [objects[i] for i in near]
+        unknown = np.array([b.unknown for b in beliefs], dtype=bool)
+        pushed = np.array([touched is not None and b.id == touched.id for b in beliefs], dtype=bool)
+        inoperable = inoperable[near] | (pushed & (touched is not None and touched.id in self.blocking))
+        offsets = np.array([b.centre for b in beliefs]).reshape(-1, 2) - tool
+        units = offsets / np.maximum(np.hypot(offsets[:, 0], offsets[:, 1]), 1e-9)[:, None]
+        slowed = ~inoperable & (unknown | ~pushed)
+        directions = list(units[slowed])
+        creep = np.where(unknown[slowed], p.safe_speed, p.push_speed)
+        limits = list(approach_speed_limit(gaps[near][slowed], cruise, creep, p.approach_deceleration, p.creep_gap))
+        held_off = np.flatnonzero(inoperable & (gaps[near] < clearances[near]))
+        for index in held_off:  # the repulsion is zero beyond the clearance
+            centre = hausdorff_point(beliefs[index], tool, goal, p.energy_radius)
+            if centre is not None:
+                drive = drive + repulsive_force(tool, centre, float(gaps[near[index]]), float(clearances[near[index]]),
+                                                p.repulsion_gain)
+        walls = units[held_off]
         if contact is not None and touched is None:  # something the object list does not explain
             directions.append(contact.direction)
             limits.append(p.safe_speed)
         if unexplained is not None and len(unexplained):
-            for direction, gap in zip(*nearest_per_sector(tool, unexplained, p.tool_radius, p.energy_radius)):
-                directions.append(direction)
-                limits.append(approach_speed_limit(float(gap), cruise, p.safe_speed, p.approach_deceleration,
-                                                   p.creep_gap))
+            sectors, sector_gaps = nearest_per_sector(tool, unexplained, p.tool_radius, p.energy_radius)
+            directions.extend(sectors)
+            limits.extend(approach_speed_limit(sector_gaps, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
         if directions:
             reaction = np.zeros(2) if contact is None else -contact.force * contact.direction
             drive = limit_towards(drive, tool_velocity, np.array(directions), np.array(limits), p.viscous_gain,
-                                  p.max_damping, p.touch_force, reaction, np.array(walls).reshape(-1, 2))
-        elif walls:
-            drive = holding_off(drive, np.array(walls))
+                                  p.max_damping, p.touch_force, reaction, walls)
+        elif len(walls):
+            drive = holding_off(drive, walls)
         return drive + viscous_force(tool_velocity, p.viscous_gain)
