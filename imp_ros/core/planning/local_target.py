@@ -159,7 +159,7 @@ class Roadmap:
         """``distance`` with the points' ``_via``: each point's corners are tested ``_CORNERS_PER_ROUND``
         at a time, cheapest first (the goal with the first), until one is in sight: that one is the way."""
         direct = np.hypot(*(self.goal - points).T)
-        goal = np.broadcast_to(self.goal, points.shape)
+        goal = np.repeat(self.goal[None, :], len(points), axis=0)
         if not len(self.radii):
             return direct
         if not len(self.corners):

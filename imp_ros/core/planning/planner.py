@@ -149,6 +149,13 @@ class _Push:
     progress_point: np.ndarray | None = None  # m, the tool then
 
 
+def _mask(size: int, indices: list[int]) -> np.ndarray:
+    """A boolean array of ``size``, true at ``indices``."""
+    mask = np.zeros(size, dtype=bool)
+    mask[indices] = True
+    return mask
+
+
 def towards(tool: np.ndarray, point: np.ndarray) -> np.ndarray:
     """The unit vector (2,) from the tool to ``point`` [m]."""
     offset = point - tool
@@ -210,7 +217,7 @@ class ReactivePlanner:
             intent = PERCEIVE
         else:
             force = self._approach_force(tool, tool_velocity, time, goal, local, objects, gaps, clearances,
-                                         np.isin(np.arange(len(objects)), inoperable), contact, touched, unexplained)
+                                         _mask(len(objects), inoperable), contact, touched, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         return PlannerOutput(
