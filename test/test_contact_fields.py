@@ -457,3 +457,20 @@ def test_the_squeezed_disc_shrinks_by_the_give_under_the_squeeze_force_and_by_ha
     planner.blocking |= {1, 2, 4, 5}
     radii = [o.radius for o in planner._squeezed([soft, stiff, unblocked, fixed, movable])]
     assert radii == pytest.approx([0.02, 0.04 - P.squeeze_force / 600.0, 0.04, 0.04, 0.04])
+
+
+def test_a_probe_does_not_carry_the_tool_into_an_unknown_neighbour_faster_than_its_approach_allows():
+    """Random layout 26: probing an object that gives way, the tool followed it and slid into the
+    unknown object beside it at 3.4 cm/s, a first touch of 6.8 N. The probe's force now brakes the
+    tool's speed towards the neighbour down to its v_lim, and is capped along it."""
+    probed = ObjectBelief(1, np.array([0.56, 0.0]), 0.04, "unknown")
+    neighbour = ObjectBelief(2, np.array([0.5, 0.065]), 0.04, "unknown")  # gap 5 mm, straight up
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    tool, up = np.array([0.5, 0.0]), np.array([0.0, 1.0])
+    touch = Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1)
+    out = planner.tick(tool, 0.03 * up, 0.0, [probed, neighbour], touch)
+    assert out.intent == PERCEIVE
+    v_lim = approach_speed_limit(0.005, CRUISE, P.safe_speed, P.approach_deceleration, P.creep_gap)
+    assert out.force @ up <= -P.max_damping * (0.03 - v_lim) + 1e-6, "braked towards the neighbour"
+    alone = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005).tick(tool, 0.03 * up, 0.0, [probed], touch)
+    assert alone.force @ up > -P.max_damping * (0.03 - v_lim) / 2, "without it, the probe alone does not brake"

@@ -113,6 +113,23 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     return drive - ((damping - viscous_gain) * (directions @ tool_velocity)) @ directions
 
 
+def guard_probe(force: np.ndarray, tool_velocity: np.ndarray, directions: np.ndarray, speed_limits: np.ndarray,
+                max_damping: float, touch_force: float) -> np.ndarray:
+    """The probing force [N] (2,) with the viscous fields of the other objects near (``directions`` n_i
+    (m, 2) unit, tool → object, ``speed_limits`` v_lim,i [m/s] (m,)): its push along each n_i capped
+    at max(D_max v_lim,i, touch_force) (``project_onto_caps``), and a brake D_max (ẋ·n_i − v_lim,i)
+    along each n_i the tool moves towards faster than v_lim,i. The probe pushes its object along its
+    line; the object may give way, and the tool, following it, slid into an unknown neighbour at
+    3.4 cm/s, a first touch of 6.8 N (random layout 26)."""
+    directions = np.asarray(directions, dtype=float).reshape(-1, 2)
+    if not len(directions):
+        return force
+    limits = np.asarray(speed_limits, dtype=float)
+    capped = project_onto_caps(np.asarray(force, dtype=float), directions, np.maximum(max_damping * limits, touch_force))
+    excess = np.maximum(directions @ tool_velocity - limits, 0.0)
+    return capped - max_damping * (excess @ directions)
+
+
 def holding_off(force: np.ndarray, walls: np.ndarray) -> np.ndarray:
     """``force`` [N] (2,) projected onto {F : F·w_j ≤ 0 for every wall} (``walls`` (k, 2) unit, tool →
     each inoperable object within the clearance): F* never presses a known inoperable object. Where

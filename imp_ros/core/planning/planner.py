@@ -8,7 +8,9 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
   ``ProbingParams.max_time`` (then it is taken as inoperable: an object that cannot be understood
   is not pushed; so is every object the skin's contact was assigned to during the probe, which
   is the same object under another id when the tracker merged or renamed its track), or until
-  the contact has been lost for ``release_time``;
+  the contact has been lost for ``release_time``. The other objects near keep their viscous
+  fields during the probe (``fields.guard_probe``): the probed object may give way, and the tool
+  following it must meet its neighbours as gently as on the approach;
 - approach (s_p): otherwise. An object's first class other than 'unknown' is the planner's decision
   and is not revisited (``decided``): the pairs of a push (the object sliding off the tool) fit no
   contact model and would throw its class back to unknown, and a second probe of it. x* = g*, the target mapped into ε round the inoperable objects
@@ -61,7 +63,8 @@ import numpy as np
 
 from imp_ros.core.control.limits import clamp_norm
 from imp_ros.core.planning.belief import Contact, ObjectBelief
-from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, hausdorff_point,
+from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, guard_probe,
+                                          hausdorff_point,
                                           holding_off, limit_towards, nearest_per_sector, pushing_force,
                                           repulsive_force, surface_gaps, viscous_force)
 from imp_ros.core.planning.local_target import Obstacle, Roadmap, free_local_target, roadmap
@@ -214,6 +217,11 @@ class ReactivePlanner:
         if probe is not None:
             force = probing_force(p.probing, probe.start, probe.direction, time - probe.start_time, tool, tool_velocity)
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
+            probed = probe.pressed | {probe.object_id} | ({touched.id} if touched is not None else set())
+            units, gaps_near, creep = self._slowed(tool, objects, gaps, _mask(len(objects), inoperable), probed)
+            force = guard_probe(force, tool_velocity, units, approach_speed_limit(
+                gaps_near, cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius), creep,
+                p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force)
             intent = PERCEIVE
         else:
             force = self._approach_force(tool, tool_velocity, time, goal, local, objects, gaps, clearances,
@@ -252,6 +260,20 @@ class ReactivePlanner:
                 self.decided.setdefault(o.id, o.label)
         return [replace(o, label=self.decided[o.id]) if self.decided.get(o.id, o.label) != o.label else o
                 for o in objects]
+
+    def _slowed(self, tool: np.ndarray, objects: list[ObjectBelief], gaps: np.ndarray, inoperable: np.ndarray,
+                exclude: set[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The objects within ε the tool is slowed towards, nearest first: the unknown and the operable
+        ones (met at push_speed) but the ``inoperable`` (mask) and those with an id in ``exclude``. Their
+        unit directions from the tool (m, 2), gaps [m] (m,) and creep speeds [m/s] (m,)."""
+        p = self.params
+        near = np.argsort(gaps, kind="stable")
+        near = near[(gaps[near] < p.energy_radius) & ~inoperable[near]]
+        near = np.array([i for i in near if objects[i].id not in exclude], dtype=int)
+        offsets = np.array([objects[i].centre for i in near]).reshape(-1, 2) - tool
+        units = offsets / np.maximum(np.hypot(offsets[:, 0], offsets[:, 1]), 1e-9)[:, None]
+        creep = np.array([p.safe_speed if objects[i].unknown else p.push_speed for i in near])
+        return units, gaps[near], creep
 
     def _squeezed(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
         """The objects with each blocking elastic one's disc shrunk by what it gives way under
@@ -351,25 +373,20 @@ class ReactivePlanner:
         # the objects within ε, nearest first: the viscous fields of the unknown ones and of the operable ones
         # not pushed now (met at push_speed), applied jointly (fields.limit_towards); the repulsion of the
         # inoperable ones within their clearance, which are walls too, never pressed (fields.holding_off)
+        pushed = {touched.id} if touched is not None and touched.operable else set()
+        if pushed & self.blocking:
+            inoperable = inoperable | np.array([o.id in pushed for o in objects], dtype=bool)
+        units, gaps_near, creep = self._slowed(tool, objects, gaps, inoperable, pushed)
+        directions = list(units)
+        limits = list(approach_speed_limit(gaps_near, cruise, creep, p.approach_deceleration, p.creep_gap))
         near = np.argsort(gaps, kind="stable")
-        near = near[gaps[near] < p.energy_radius]
-        beliefs = [objects[i] for i in near]
-        unknown = np.array([b.unknown for b in beliefs], dtype=bool)
-        pushed = np.array([touched is not None and b.id == touched.id for b in beliefs], dtype=bool)
-        inoperable = inoperable[near] | (pushed & (touched is not None and touched.id in self.blocking))
-        offsets = np.array([b.centre for b in beliefs]).reshape(-1, 2) - tool
-        units = offsets / np.maximum(np.hypot(offsets[:, 0], offsets[:, 1]), 1e-9)[:, None]
-        slowed = ~inoperable & (unknown | ~pushed)
-        directions = list(units[slowed])
-        creep = np.where(unknown[slowed], p.safe_speed, p.push_speed)
-        limits = list(approach_speed_limit(gaps[near][slowed], cruise, creep, p.approach_deceleration, p.creep_gap))
-        held_off = np.flatnonzero(inoperable & (gaps[near] < clearances[near]))
+        held_off = near[(gaps[near] < p.energy_radius) & inoperable[near] & (gaps[near] < clearances[near])]
         for index in held_off:  # the repulsion is zero beyond the clearance
-            centre = hausdorff_point(beliefs[index], tool, goal, p.energy_radius)
+            centre = hausdorff_point(objects[index], tool, goal, p.energy_radius)
             if centre is not None:
-                drive = drive + repulsive_force(tool, centre, float(gaps[near[index]]), float(clearances[near[index]]),
+                drive = drive + repulsive_force(tool, centre, float(gaps[index]), float(clearances[index]),
                                                 p.repulsion_gain)
-        walls = units[held_off]
+        walls = np.array([towards(tool, objects[i].centre) for i in held_off]).reshape(-1, 2)
         if contact is not None and touched is None:  # something the object list does not explain
             directions.append(contact.direction)
             limits.append(p.safe_speed)
