@@ -109,7 +109,8 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     damping = np.where(active, np.minimum(np.maximum(viscous_gain, cuts / limits), max_damping), viscous_gain)
     bounds = cuts - np.maximum(directions @ external, 0.0)
     walls = np.empty((0, 2)) if walls is None else np.asarray(walls, dtype=float).reshape(-1, 2)
-    drive = project_onto_caps(force, np.vstack([directions, walls]), np.r_[bounds, np.zeros(len(walls))])
+    drive = project_onto_caps(force, np.concatenate([directions, walls]),
+                              np.concatenate([bounds, np.zeros(len(walls))]))
     return drive - ((damping - viscous_gain) * (directions @ tool_velocity)) @ directions
 
 
