@@ -117,8 +117,9 @@ def test_a_real_time_tick_waits_for_the_frame_of_its_own_instant(graph: Graph, h
     assert len(own) >= len(ticks) - 2, f"ticks on an older frame: {ticks}"
     # the frame of 2.2 s never comes: its tick goes on frame_wait later with the frame 5 ms older
     assert math.isclose(ticks[skipped], skipped - FRAME_PERIOD, abs_tol=1e-6), ticks[skipped]
-    wait_until(lambda: bool(hardware.diagnostics), 5, hardware.spin, "the planner's diagnostics")
-    assert int(hardware.diagnostics["late_frames"]) >= 1
+    # /diagnostics come once a second: the first one heard may be from before the skipped frame
+    wait_until(lambda: int(hardware.diagnostics.get("late_frames", 0)) >= 1, 5, hardware.spin,
+               "the planner's diagnostics to count the late frame")
 
 
 def test_without_the_wait_a_tick_takes_the_frame_before_its_instant(graph: Graph, hardware: Hardware) -> None:
