@@ -474,3 +474,16 @@ def test_a_probe_does_not_carry_the_tool_into_an_unknown_neighbour_faster_than_i
     assert out.force @ up <= -P.max_damping * (0.03 - v_lim) + 1e-6, "braked towards the neighbour"
     alone = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005).tick(tool, 0.03 * up, 0.0, [probed], touch)
     assert alone.force @ up > -P.max_damping * (0.03 - v_lim) / 2, "without it, the probe alone does not brake"
+
+
+def test_an_unknown_object_beside_the_way_is_passed_not_pressed_and_one_in_the_way_is_touched():
+    """Random layout 33: passing an unknown object at the 1 mm creep gap at 3 cm/s, the touch force
+    pressed the tool onto it: a 10 ms graze at 0.2 N, too short to classify it. Beside the way to g*
+    it is now a wall; in the way, it is pressed with the touch force as before."""
+    tool, up = np.array([0.5, 0.0]), np.array([0.0, 1.0])
+    beside = ObjectBelief(1, np.array([0.5 - 0.061, 0.0]), 0.04, "unknown")  # 1 mm gap, to the left
+    out = ReactivePlanner(P, np.array([[0.45, 0.3]]), 0.005).tick(tool, 0.03 * up, 0.0, [beside])
+    assert out.force @ np.array([-1.0, 0.0]) <= 1e-9, "the target up and a little left: passed"
+    ahead = ObjectBelief(1, np.array([0.5, 0.061]), 0.04, "unknown")  # 1 mm gap, straight ahead
+    out = ReactivePlanner(P, np.array([[0.5, 0.3]]), 0.005).tick(tool, np.zeros(2), 0.0, [ahead])
+    assert out.force @ up == pytest.approx(P.touch_force, abs=0.05), "in the way: touched"

@@ -68,6 +68,14 @@ def free(tool: np.ndarray, point: np.ndarray, obstacles: list[Obstacle]) -> bool
     return bool(free_mask(tool, point[None, :], obstacles)[0])
 
 
+def discs_crossed(start: np.ndarray, end: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Whether the segment start → end [m] (2,) passes inside each disc, centres (k, 2) and radii (k,) [m]."""
+    move, offsets = end - start, centres - start
+    along = np.clip(offsets @ move / max(float(move @ move), 1e-18), 0.0, 1.0)
+    nearest = along[:, None] * move - offsets
+    return np.einsum("ij,ij->i", nearest, nearest) < radii**2
+
+
 def side(tool: np.ndarray, goal: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Sign of the cross product (g − x) × (p − x) for each of ``points`` (m, 2): which side of the line
     tool → goal each is on."""

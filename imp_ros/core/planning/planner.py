@@ -21,7 +21,9 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
            with the unknown objects' viscous fields along n_i,    (``fields.limit_towards``, eqs. 21–25)
              all at once, last, and bounding the total with the contact's measured reaction; an
              operable object not in contact is met the same way at ``push_speed``, not at cruise
-             (its class may be wrong: a fixed object taken for it was hit at 53 N)
+             (its class may be wrong: a fixed object taken for it was hit at 53 N); an unknown object
+             the tool is within ``creep_gap`` of and the way to g* does not cross is passed, not
+             pressed (a wall, as below): only the objects in the way are touched
            + the pushed operable object's expected resistance     (``fields.pushing_force``, eq. 18),
              before the unknown objects' viscous fields, so that a push never drives the tool into
              a neighbour faster than their approach allows,
@@ -67,7 +69,7 @@ from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force
                                           hausdorff_point,
                                           holding_off, limit_towards, nearest_per_sector, pushing_force,
                                           repulsive_force, surface_gaps, viscous_force)
-from imp_ros.core.planning.local_target import Obstacle, Roadmap, free_local_target, roadmap
+from imp_ros.core.planning.local_target import Obstacle, Roadmap, discs_crossed, free_local_target, roadmap
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 from imp_ros.core.world import in_target_domain
 
@@ -218,7 +220,7 @@ class ReactivePlanner:
             force = probing_force(p.probing, probe.start, probe.direction, time - probe.start_time, tool, tool_velocity)
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             probed = probe.pressed | {probe.object_id} | ({touched.id} if touched is not None else set())
-            units, gaps_near, creep = self._slowed(tool, objects, gaps, _mask(len(objects), inoperable), probed)
+            _, units, gaps_near, creep = self._slowed(tool, objects, gaps, _mask(len(objects), inoperable), probed)
             force = guard_probe(force, tool_velocity, units, approach_speed_limit(
                 gaps_near, cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius), creep,
                 p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force)
@@ -262,10 +264,10 @@ class ReactivePlanner:
                 for o in objects]
 
     def _slowed(self, tool: np.ndarray, objects: list[ObjectBelief], gaps: np.ndarray, inoperable: np.ndarray,
-                exclude: set[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                exclude: set[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The objects within ε the tool is slowed towards, nearest first: the unknown and the operable
         ones (met at push_speed) but the ``inoperable`` (mask) and those with an id in ``exclude``. Their
-        unit directions from the tool (m, 2), gaps [m] (m,) and creep speeds [m/s] (m,)."""
+        indices (m,), unit directions from the tool (m, 2), gaps [m] (m,) and creep speeds [m/s] (m,)."""
         p = self.params
         near = np.argsort(gaps, kind="stable")
         near = near[(gaps[near] < p.energy_radius) & ~inoperable[near]]
@@ -273,7 +275,7 @@ class ReactivePlanner:
         offsets = np.array([objects[i].centre for i in near]).reshape(-1, 2) - tool
         units = offsets / np.maximum(np.hypot(offsets[:, 0], offsets[:, 1]), 1e-9)[:, None]
         creep = np.array([p.safe_speed if objects[i].unknown else p.push_speed for i in near])
-        return units, gaps[near], creep
+        return near, units, gaps[near], creep
 
     def _squeezed(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
         """The objects with each blocking elastic one's disc shrunk by what it gives way under
@@ -376,7 +378,7 @@ class ReactivePlanner:
         pushed = {touched.id} if touched is not None and touched.operable else set()
         if pushed & self.blocking:
             inoperable = inoperable | np.array([o.id in pushed for o in objects], dtype=bool)
-        units, gaps_near, creep = self._slowed(tool, objects, gaps, inoperable, pushed)
+        slowed, units, gaps_near, creep = self._slowed(tool, objects, gaps, inoperable, pushed)
         directions = list(units)
         limits = list(approach_speed_limit(gaps_near, cruise, creep, p.approach_deceleration, p.creep_gap))
         near = np.argsort(gaps, kind="stable")
@@ -387,6 +389,15 @@ class ReactivePlanner:
                 drive = drive + repulsive_force(tool, centre, float(gaps[index]), float(clearances[index]),
                                                 p.repulsion_gain)
         walls = np.array([towards(tool, objects[i].centre) for i in held_off]).reshape(-1, 2)
+        # an unknown object within the creep gap that the way to g* does not go through is passed, not
+        # pressed: a wall too (the touch force pressed the tool onto one it was passing at 3 cm/s, a
+        # 10 ms graze too short to classify it, random layout 33)
+        passed = [i for i, gap in zip(slowed, gaps_near) if objects[i].unknown and gap < p.creep_gap]
+        if passed:
+            centres = np.array([objects[i].centre for i in passed])
+            reach = np.array([objects[i].radius for i in passed]) + p.tool_radius
+            aside = ~discs_crossed(tool, local, centres, reach)
+            walls = np.vstack([walls, units[np.isin(slowed, np.array(passed)[aside])]])
         if contact is not None and touched is None:  # something the object list does not explain
             directions.append(contact.direction)
             limits.append(p.safe_speed)
