@@ -70,10 +70,7 @@ def free(tool: np.ndarray, point: np.ndarray, obstacles: list[Obstacle]) -> bool
 
 def discs_crossed(start: np.ndarray, end: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Whether the segment start → end [m] (2,) passes inside each disc, centres (k, 2) and radii (k,) [m]."""
-    move, offsets = end - start, centres - start
-    along = np.clip(offsets @ move / max(float(move @ move), 1e-18), 0.0, 1.0)
-    nearest = along[:, None] * move - offsets
-    return np.einsum("ij,ij->i", nearest, nearest) < radii**2
+    return _crossings(start[None, :], end[None, :], centres, radii)[0]
 
 
 def side(tool: np.ndarray, goal: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -92,22 +89,26 @@ _POINTS_PER_BATCH = 4  # ``Roadmap.nearest`` looks up this many points at a time
 _PAIRS_PER_CHUNK = 16384  # ``_blocked_pairs`` tests this many segment–disc pairs at a time (the arrays it holds)
 
 
+def _crossings(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Whether each segment starts[i] → ends[i] (n, 2) [m] passes inside each disc j, centres (k, 2) and
+    radii (k,) [m] (n, k): its point nearest the centre closer than the radius (touching is not)."""
+    dx, dy = (ends[:, 0] - starts[:, 0])[:, None], (ends[:, 1] - starts[:, 1])[:, None]  # (n, 1)
+    ox, oy = centres[None, :, 0] - starts[:, 0, None], centres[None, :, 1] - starts[:, 1, None]  # (n, k): → centre
+    along = np.clip((dx * ox + dy * oy) / np.maximum(dx * dx + dy * dy, 1e-18), 0.0, 1.0)
+    ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
+    return ex * ex + ey * ey < ((radii - _TOUCH) ** 2)[None, :]
+
+
 def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Whether each segment starts[i] → ends[i] (n, 2) [m] passes inside one of the discs (k, 2), (k,) [m]
-    (n,): its point nearest a centre closer than the radius. Segments against all discs at once, in
-    chunks of at most ``_PAIRS_PER_CHUNK`` segment–disc pairs."""
+    (n,) (``_crossings``), in chunks of at most ``_PAIRS_PER_CHUNK`` segment–disc pairs."""
     out = np.zeros(len(starts), dtype=bool)
     if not len(radii):
         return out
-    limit2 = ((radii - _TOUCH) ** 2)[None, :]  # (1, k)
     step = max(1, _PAIRS_PER_CHUNK // len(radii))
     for first in range(0, len(starts), step):
-        start, end = starts[first:first + step], ends[first:first + step]
-        dx, dy = (end[:, 0] - start[:, 0])[:, None], (end[:, 1] - start[:, 1])[:, None]  # (c, 1)
-        ox, oy = centres[None, :, 0] - start[:, 0, None], centres[None, :, 1] - start[:, 1, None]  # (c, k): → centre
-        along = np.clip((dx * ox + dy * oy) / np.maximum(dx * dx + dy * dy, 1e-18), 0.0, 1.0)
-        ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
-        out[first:first + step] = (ex * ex + ey * ey < limit2).any(axis=1)
+        out[first:first + step] = _crossings(starts[first:first + step], ends[first:first + step], centres,
+                                             radii).any(axis=1)
     return out
 
 

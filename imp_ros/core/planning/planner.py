@@ -392,12 +392,11 @@ class ReactivePlanner:
         # an unknown object within the creep gap that the way to g* does not go through is passed, not
         # pressed: a wall too (the touch force pressed the tool onto one it was passing at 3 cm/s, a
         # 10 ms graze too short to classify it, random layout 33)
-        passed = [i for i, gap in zip(slowed, gaps_near) if objects[i].unknown and gap < p.creep_gap]
-        if passed:
-            centres = np.array([objects[i].centre for i in passed])
-            reach = np.array([objects[i].radius for i in passed]) + p.tool_radius
-            aside = ~discs_crossed(tool, local, centres, reach)
-            walls = np.vstack([walls, units[np.isin(slowed, np.array(passed)[aside])]])
+        creeping = np.array([objects[i].unknown for i in slowed], dtype=bool) & (gaps_near < p.creep_gap)
+        if creeping.any():
+            centres = np.array([objects[i].centre for i in slowed[creeping]])
+            reach = np.array([objects[i].radius for i in slowed[creeping]]) + p.tool_radius
+            walls = np.vstack([walls, units[creeping][~discs_crossed(tool, local, centres, reach)]])
         if contact is not None and touched is None:  # something the object list does not explain
             directions.append(contact.direction)
             limits.append(p.safe_speed)
