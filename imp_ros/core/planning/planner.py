@@ -66,9 +66,8 @@ import numpy as np
 from imp_ros.core.control.limits import clamp_norm
 from imp_ros.core.planning.belief import Contact, ObjectBelief
 from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, guard_probe,
-                                          hausdorff_point,
-                                          holding_off, limit_towards, nearest_per_sector, pushing_force,
-                                          repulsive_force, surface_gaps, viscous_force)
+                                          hausdorff_point, holding_off, limit_towards, nearest_per_sector,
+                                          pushing_force, repulsive_force, surface_gaps, viscous_force)
 from imp_ros.core.planning.local_target import Obstacle, Roadmap, discs_crossed, free_local_target, roadmap
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 from imp_ros.core.world import in_target_domain
