@@ -8,7 +8,8 @@ import random
 import subprocess
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -86,6 +87,21 @@ def graph() -> Iterator[Graph]:
         yield nodes
     finally:
         nodes.stop()
+
+
+@contextmanager
+def ros_participant(make: Callable[[], object]) -> Iterator[object]:
+    """An rclpy context and the test's own participant ``make()`` (it holds its rclpy node as ``.node``),
+    both shut down after."""
+    import rclpy
+
+    rclpy.init()
+    participant = make()
+    try:
+        yield participant
+    finally:
+        participant.node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def kill_children(children: list[subprocess.Popen], timeout: float) -> None:

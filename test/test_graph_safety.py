@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-from conftest import Graph, node_spec, wait_until
+from conftest import Graph, node_spec, ros_participant, wait_until
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -66,13 +66,8 @@ class Probe:
 @pytest.fixture
 def probe() -> Iterator[Probe]:
     """An rclpy context and probe node for one test."""
-    rclpy.init()
-    probe = Probe()
-    try:
+    with ros_participant(Probe) as probe:
         yield probe
-    finally:
-        probe.node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def _start_moving_graph(graph: Graph, probe: Probe, lockstep: bool) -> None:

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 import rclpy
-from conftest import Graph, node_spec, wait_until
+from conftest import Graph, node_spec, ros_participant, wait_until
 from diagnostic_msgs.msg import DiagnosticArray
 from imp_msgs.msg import MotionIntent, TaxelArray
 from rclpy.node import Node
@@ -86,13 +86,8 @@ class Hardware:
 
 @pytest.fixture
 def hardware() -> Iterator[Hardware]:
-    rclpy.init()
-    hardware = Hardware()
-    try:
+    with ros_participant(Hardware) as hardware:
         yield hardware
-    finally:
-        hardware.node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def _ticks_after_start(graph: Graph, hardware: Hardware, **overrides: object) -> dict[float, float]:

@@ -31,9 +31,9 @@ waits until its command and input topics are matched (DDS matches them after the
 are ready: a first message lost to it would be waited for in vain).
 
 In real time the newest of each input is used, as it comes, with one wait (``frame_wait``): a tick
-whose newest /skin/contacts (not stale) were sensed more than half a ``frame_period`` before its state is held
-until the next ones come (the fake hardware sends the frame of an instant just after that instant's
-state, so the frame of the tick's own instant is on its way), ``frame_wait`` of robot time at most:
+whose newest /skin/contacts (not stale) were sensed more than half a ``frame_period`` before its
+state is held until the next ones come (the fake hardware sends the frame of an instant just after
+that instant's state, so the frame of the tick's own instant is on its way), ``frame_wait`` of robot time at most:
 the first state that much later ticks it on what it has (``late_frames`` on /diagnostics counts
 those). The bridge takes ~1 ms (p99 ~3 ms) to turn a frame into contacts, so a wait of one state
 period (2 ms) is too short half the time. Without the wait each tick uses the frame a period
@@ -172,7 +172,7 @@ class PlannerNode(Node):
         self.last_active = -1
         self.last_state_stamp = -math.inf  # s, robot time of the newest joint state
         self.contact_stamp = 0.0  # s, sensing stamp of the contact of the latest skin_at (0: none)
-        self.late_frames = 0  # real-time ticks whose frame did not come before the next state
+        self.late_frames = 0  # real-time ticks that went on without their frame (after frame_wait)
 
     def on_state(self, msg: JointState) -> None:
         """Tick on the first state at or past the next period boundary (real time: a held tick first)."""
@@ -264,9 +264,11 @@ class PlannerNode(Node):
 
     # --- lock-step ------------------------------------------------------------------------------
     def _setup_lockstep(self) -> None:
-        """The logs of the inputs by index and the timeout check (lock-step only)."""
+        """The logs of the inputs by index and the timeout check (lock-step only), and the held tick."""
         self.lockstep = bool(self.p["lockstep"])
-        self.waiting: tuple[JointState, float, np.ndarray, np.ndarray, float] | None = None  # + wall since
+        # the tick held for its inputs (lock-step) or its frame (real time, frame_wait): state, stamp, q, q̇,
+        # steady time since
+        self.waiting: tuple[JointState, float, np.ndarray, np.ndarray, float] | None = None
         self.contact_log: InputLog[TaxelArray] = InputLog(16)
         self.object_log: InputLog[list] = InputLog(8)
         self.model_log: InputLog[dict] = InputLog(8)
