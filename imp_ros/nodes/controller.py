@@ -7,7 +7,10 @@ both on /joint_command (sensor_msgs/JointState) stamped with the state they answ
 clock of its own (no /clock, use_sim_time false): it runs on the joint states' stamps, robot time
 in simulation as on hardware, and stamps its /diagnostics with the latest one. With
 ``lockstep`` it waits, at each planner tick, for the planner's command computed from that same
-state (so that a lock-step run is deterministic), unless the planner has gone silent.
+state (so that a lock-step run is deterministic), unless the planner has gone silent. In real
+time, with ``react_on_command``, a fresh planner command also runs the cycle at once on the
+latest state (if that state is at most ``react_max_state_age`` old): the command reaches the arm
+when it arrives, not at the next state, up to a state period later.
 
 In real time (not ``lockstep``) it measures the end-to-end reaction latency, from the sensing
 instant of a skin contact to the first command computed from the planner tick that used it
@@ -57,6 +60,8 @@ PARAMS = [
     Param("lockstep", False, "wait at each planner tick for the planner's command for the same state"),
     Param("planner_period", 0.01, "planner tick period [s] (lock-step waits on its multiples)", 0.001, 1.0),
     Param("lockstep_timeout", 0.5, "wall time [s] after which a silent planner is no longer waited for", 0.01, 10.0),
+    Param("react_on_command", True, "real time: run the cycle on the latest state as soon as a planner command comes"),
+    Param("react_max_state_age", 0.003, "real time: the latest state's greatest age [s, wall] for that cycle", 0.0, 0.1),
 ]
 
 
@@ -102,31 +107,41 @@ class ControllerNode(Node):
         self.pending: JointState | None = None  # lock-step: the state waiting for its planner command
         self.pending_since = 0.0
         self.last_state_stamp = -math.inf
+        self.last_state: JointState | None = None  # real time: the state a fresh command is applied on
+        self.last_state_received = -math.inf  # s, monotonic
+        self.react = p["react_on_command"] and not p["lockstep"]
         self.last_command: JointState | None = None
         self.bad_states = 0
 
     # --- planner commands ----------------------------------------------------------------------
-    def _planner_command(self, stamp: float) -> None:
+    def _planner_command(self, stamp: float, accepted: bool) -> None:
         self.last_planner_stamp = max(self.last_planner_stamp, stamp)
         self.planner_alive = True
         if self.pending is not None and self.last_planner_stamp >= to_seconds(self.pending.header.stamp) - 1e-7:
             self.release_pending()
+        elif (
+            accepted and self.react and self.last_state is not None
+            and time.monotonic() - self.last_state_received <= self.p["react_max_state_age"]
+        ):
+            self.process(self.last_state)
 
     def on_force(self, msg: WrenchStamped) -> None:
         """F* from the planner (x, y used)."""
         stamp = min(to_seconds(msg.header.stamp), self.last_state_stamp)
         force = np.array([msg.wrench.force.x, msg.wrench.force.y])
-        if self.controller.set_planar_force(force, stamp):
+        accepted = self.controller.set_planar_force(force, stamp)
+        if accepted:
             self.command_tick = to_seconds(msg.header.stamp)
-        self._planner_command(stamp)
+        self._planner_command(stamp, accepted)
 
     def on_delta_v(self, msg: TwistStamped) -> None:
         """Δv from the planner (x, y used)."""
         stamp = min(to_seconds(msg.header.stamp), self.last_state_stamp)
         delta_v = np.array([msg.twist.linear.x, msg.twist.linear.y])
-        if self.controller.set_delta_v(delta_v, stamp):
+        accepted = self.controller.set_delta_v(delta_v, stamp)
+        if accepted:
             self.command_tick = to_seconds(msg.header.stamp)
-        self._planner_command(stamp)
+        self._planner_command(stamp, accepted)
 
     def on_intent(self, msg: MotionIntent) -> None:
         """The sensing stamp of the contact behind a planner tick's command (reaction latency only)."""
@@ -147,6 +162,7 @@ class ControllerNode(Node):
                 self.command_pub.publish(self.last_command)  # the state was re-sent: our answer was lost
             return
         self.last_state_stamp = stamp
+        self.last_state, self.last_state_received = msg, time.monotonic()
         if (
             self.p["lockstep"]
             and self.planner_alive
