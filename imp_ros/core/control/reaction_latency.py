@@ -17,8 +17,9 @@ computed from a planner tick counts (later ones reuse the same F*); a tick witho
                                            skin frames against ticks; ~0 when the tick waits for the frame
                                            of its own instant, off by the bridge's stamp error, ± ~0.5 ms)
     tick_to_state     t_s − t_p            robot time: state periods until the controller's state that
-                                           first used that tick's F* (the planner's compute and delivery
-                                           race the next state)
+                                           first used that tick's F*: the latest state when F* arrives
+                                           (the controller's ``react_on_command``), else the first state
+                                           after it (the planner's compute and delivery race the next state)
     state_to_command  w_cmd − wall(t_s)    wall: the controller's own delay after its state's instant
                                            (the state's delivery, queueing, the control law)
 
