@@ -4,14 +4,18 @@
 # the target. Every gap between neighbours is 5-16 mm, less than the tool's 40 mm diameter, and
 # the reach limit (0.80 m from the base axis) closes the back corners: no collision-free path
 # reaches the target. Pushing the movable (or the elastic) door inwards opens a 24 cm wide
-# interior; the free motion space then grows (the paper: +37.5 %).
+# interior; the free motion space then grows (the paper: +37.5 %). As in the paper, the world is
+# the cabinet: the table is its floor (its sides and back stand on the edges) and the strip in
+# front of its opening, so that the free space is measured where the task is, not over a wide
+# table that no interaction changes (on the 1.2 × 0.9 m table of the random layouts the same run
+# grows it by 2 %).
 # World frame: origin at the robot base, x forward, z up (REP 103); lengths in m, mass in kg,
 # K in N/m, D in N*s/m, time in s. Schema: docs/scenarios.md.
 name: cabinet
 description: Target inside a cabinet of fixed objects (sides and back) whose opening is closed by a movable and an elastic object; a movable one inside beside the target.
-table:
-  center: [0.6, 0.0]
-  size: [1.2, 0.9]
+table:                # the cabinet's floor and the space in front of it, where home is
+  center: [0.63, 0.0]
+  size: [0.56, 0.45]
   height: 0.0
 objects:
   # the cabinet's left and right sides, 5 mm apart, and its back
