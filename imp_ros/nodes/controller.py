@@ -40,6 +40,7 @@ from imp_ros.core.control.inverse_kinematics import home_joint_positions
 from imp_ros.core.control.reaction_latency import ClockOffset, ReactionLatency
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.params import Param, declare_parameters
 from imp_ros.nodes.runner import run_node
@@ -84,7 +85,7 @@ class ControllerNode(Node):
             admittance=AdmittanceGains(p["hold_rate"], p["posture_rate"], p["pinv_damping"], p["max_tool_speed"]),
         )
         self.controller = LowLevelController(self.robot, params, posture)
-        self.command_pub = self.create_publisher(JointState, "/joint_command", 10)
+        self.command_pub = self.create_publisher(JointState, "/joint_command", STREAM_DEPTH)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "/joint_states", self.on_state, 10)
         if p["mode"] == "impedance":

@@ -31,9 +31,10 @@ estimate is not advanced by the steady clock, and ``max_clock_age`` is off); the
 waits until the subscribers the bringup counted, ``lockstep_taxel_subscribers`` and
 ``lockstep_contact_subscribers``, are matched (``runner.wait_for_matched``). Stamps and taxel
 positions are then functions of the frames and states alone. The stale timer is off in lock-step
-(a pause of the wall clock says nothing about the device then), and /skin/taxels keeps
-``LOCKSTEP_DEPTH`` messages for a slow subscriber (the understanding runs up to the planner's lag
-plus one of its periods behind).
+(a pause of the wall clock says nothing about the device then), and /joint_states is received
+with a queue of ``LOCKSTEP_DEPTH``. /skin/taxels and /skin/contacts keep ``history.STREAM_DEPTH``
+messages for a slow subscriber (the understanding runs up to the planner's lag plus one of its
+periods behind in lock-step; the recorder may be starved in real time).
 
 Service ``~/tare`` (std_srvs/Trigger) re-zeroes the force offsets from the last ``tare_window`` s of
 frames (in memory, not in the file), or answers failure with the refusal's reason and taxel ids.
@@ -70,6 +71,7 @@ from imp_ros.core.skin.taxel_kinematics import KinematicsError
 from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
 from imp_ros.core.understanding.proximity_points import MAX_RAY_SLOPE
 from imp_ros.drivers.tacsuit_transport import SerialTransport, Transport, TransportError, UdpTransport
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.conversions import diagnostics, to_seconds
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import MATCH_TIMEOUT, run_node, wait_for_matched
@@ -101,7 +103,7 @@ PARAMS = [
 READ_TIMEOUT = 0.1  # s, longest select() wait: bounds the reader's reaction to close()
 REOPEN_PERIOD = 1.0  # s between attempts to reopen a transport that failed
 STALE_PERIOD = 0.1  # s, the stale timer (10 Hz)
-LOCKSTEP_DEPTH = 200  # lock-step: /skin/taxels and /joint_states queue depth (1 s of frames)
+LOCKSTEP_DEPTH = 200  # lock-step: /joint_states queue depth (0.4 s of states)
 _SEQUENCE = struct.Struct("<I")  # the frame header's sequence number, at byte 4 (docs/tacsuit_protocol.md)
 
 
@@ -121,15 +123,15 @@ class DriverBridgeNode(Node):
             raise ParameterError("parameter 'lockstep_frame_period': lock-step is with the fake hardware, over udp")
         self.stream = self._build_stream(p)
         self.transport = self._open_transport()
-        depth = LOCKSTEP_DEPTH if self.lockstep else 10
-        self.taxels_pub = self.create_publisher(TaxelArray, "/skin/taxels", depth)
-        self.contacts_pub = self.create_publisher(TaxelArray, "/skin/contacts", 10)
+        self.taxels_pub = self.create_publisher(TaxelArray, "/skin/taxels", STREAM_DEPTH)
+        self.contacts_pub = self.create_publisher(TaxelArray, "/skin/contacts", STREAM_DEPTH)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.newest_joint_stamp = -math.inf  # lock-step: s, the newest joint state's stamp
         self.joint_arrived = threading.Condition()
         self.lockstep_timeouts = 0
         self.subscribers_matched = False  # lock-step: the first frame's wait for the subscribers is over
-        self.create_subscription(JointState, "/joint_states", self.on_joint_state, depth)
+        self.create_subscription(JointState, "/joint_states", self.on_joint_state,
+                                 LOCKSTEP_DEPTH if self.lockstep else 10)
         self.create_service(Trigger, "~/tare", self.on_tare)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if not self.lockstep:

@@ -37,6 +37,7 @@ from imp_ros.core.skin.calibration import CalibrationError, default_calibration_
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
 from imp_ros.core.skin.protocol import encode_frame
 from imp_ros.drivers.tacsuit_transport import UdpSender
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node, running
@@ -95,8 +96,8 @@ class FakeHardware(Node):
         self.states_per_clock = max(1, int(round(p["state_rate"] / p["clock_rate"])))
         self.states_per_diagnostic = int(round(p["state_rate"]))
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
-        self.state_pub = self.create_publisher(JointState, "/joint_states", 10)
-        self.truth_pub = self.create_publisher(ObjectStates, "/ground_truth/objects", 10)
+        self.state_pub = self.create_publisher(JointState, "/joint_states", STREAM_DEPTH)
+        self.truth_pub = self.create_publisher(ObjectStates, "/ground_truth/objects", STREAM_DEPTH)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "/joint_command", self.on_command, 10)
         self.command: tuple[str, np.ndarray, float] | None = None

@@ -62,6 +62,7 @@ from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams
 from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
@@ -152,11 +153,11 @@ class PlannerNode(Node):
         self.models: dict[int, tuple[str, float, tuple[float, float, float]]] = {}
         self.objects: list[ObjectBelief] = []
         self.contacts: TaxelArray | None = None
-        self.force_pub = self.create_publisher(WrenchStamped, "/planner/force", 10)
-        self.delta_v_pub = self.create_publisher(TwistStamped, "/planner/delta_v", 10)
-        self.pose_pub = self.create_publisher(PoseStamped, "/planner/planned_pose", 10)
-        self.status_pub = self.create_publisher(PlannerStatus, "/planner/status", 10)
-        self.intent_pub = self.create_publisher(MotionIntent, "/planner/intent", 10)
+        self.force_pub = self.create_publisher(WrenchStamped, "/planner/force", STREAM_DEPTH)
+        self.delta_v_pub = self.create_publisher(TwistStamped, "/planner/delta_v", STREAM_DEPTH)
+        self.pose_pub = self.create_publisher(PoseStamped, "/planner/planned_pose", STREAM_DEPTH)
+        self.status_pub = self.create_publisher(PlannerStatus, "/planner/status", STREAM_DEPTH)
+        self.intent_pub = self.create_publisher(MotionIntent, "/planner/intent", STREAM_DEPTH)
         self.create_subscription(ObjectList, "/understanding/objects", self.on_objects, 10)
         self.create_subscription(ContactModels, "/understanding/contact_models", self.on_models, 10)
         self.create_subscription(TaxelArray, "/skin/contacts", self.on_contacts, 10)
