@@ -321,6 +321,20 @@ def test_a_fixed_object_within_the_clearance_is_not_pressed_when_an_unknown_neig
     np.testing.assert_allclose(holding_off(np.array([-3.0, 1.0]), np.array([[1.0, 0.0]])), [-3.0, 1.0])
 
 
+def test_an_inoperable_object_the_target_lies_in_is_not_pressed_either():
+    """Random layout 21: a pushed object stuck on the target, taken as inoperable. Its clearance is 0
+    (the target lies inside it), so it was no wall: the tool, 0.5 mm from it and 2 mm from an unknown
+    neighbour whose cap cut the drive, pressed it with ~2 N for 100 s. Within the creep gap it is a wall."""
+    stuck = ObjectBelief(1, np.array([0.492, 0.263]), 0.039, "fixed")
+    unknown = ObjectBelief(3, np.array([0.573, 0.206]), 0.051, "unknown")
+    tool = np.array([0.500, 0.2035])
+    planner = ReactivePlanner(P, np.array([[0.4901, 0.2758]]), 0.005)
+    out = planner.tick(tool, np.zeros(2), 0.0, [stuck, unknown])
+    into_stuck = (stuck.centre - tool) / np.linalg.norm(stuck.centre - tool)
+    assert np.linalg.norm(stuck.centre - tool) - stuck.radius - P.tool_radius < P.creep_gap
+    assert out.force @ into_stuck <= 1e-9, f"F* = {out.force} presses the object the target lies in"
+
+
 def test_a_drive_just_over_two_caps_is_projected_onto_their_vertex_not_onto_a_far_edge():
     """A drive that breaks two caps by 0.05 N and is well inside a third: the projection is the vertex
     of the two, beside the drive. Projected on the third's line too, the drive became a point inside

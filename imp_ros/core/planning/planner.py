@@ -381,7 +381,10 @@ class ReactivePlanner:
         directions = list(units)
         limits = list(approach_speed_limit(gaps_near, cruise, creep, p.approach_deceleration, p.creep_gap))
         near = np.argsort(gaps, kind="stable")
-        held_off = near[(gaps[near] < p.energy_radius) & inoperable[near] & (gaps[near] < clearances[near])]
+        # within the creep gap an inoperable object is a wall even where its clearance is 0 (the target
+        # inside it: a pushed object stuck on the target was pressed at 2 N for 100 s, random layout 21)
+        held_off = near[(gaps[near] < p.energy_radius) & inoperable[near]
+                        & (gaps[near] < np.maximum(clearances[near], p.creep_gap))]
         for index in held_off:  # the repulsion is zero beyond the clearance
             centre = hausdorff_point(objects[index], tool, goal, p.energy_radius)
             if centre is not None:
