@@ -490,6 +490,24 @@ def test_a_probe_does_not_carry_the_tool_into_an_unknown_neighbour_faster_than_i
     assert alone.force @ up > -P.max_damping * (0.03 - v_lim) / 2, "without it, the probe alone does not brake"
 
 
+def test_a_probed_springs_reaction_towards_an_unknown_neighbour_is_held_back():
+    """Random layout 21: an elastic object pressed with 4 N, its contact turned as the tool slid round
+    it, pushed the tool at its unknown neighbour; the probe's caps bounded only its own push along
+    its line, and the tool hit the neighbour at 4.5 cm/s (2.6 N). The reaction's push towards the
+    neighbour now tightens its cap."""
+    tool, up = np.array([0.5, 0.0]), np.array([0.0, 1.0])
+    neighbour = ObjectBelief(2, np.array([0.5, 0.061]), 0.04, "unknown")  # gap 1 mm, straight up
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    probed = ObjectBelief(1, np.array([0.56, 0.0]), 0.04, "unknown")
+    planner.tick(tool, np.zeros(2), 0.0, [probed, neighbour], Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1))
+    turned = np.array([0.79, -0.62]) / np.linalg.norm([0.79, -0.62])  # the contact, 1.5 s on
+    probed = ObjectBelief(1, tool + 0.06 * turned, 0.04, "unknown")
+    out = planner.tick(tool, np.zeros(2), 1.5, [probed, neighbour], Contact(tool + 0.02 * turned, turned, 4.0, object_id=1))
+    assert out.intent == PERCEIVE
+    reaction_up = float((-4.0 * turned) @ up)  # 2.5 N towards the neighbour
+    assert out.force @ up <= P.touch_force - reaction_up + 1e-6, "F* holds the tool back against the reaction"
+
+
 def test_an_unknown_object_beside_the_way_is_passed_not_pressed_and_one_in_the_way_is_touched():
     """Random layout 33: passing an unknown object at the 1 mm creep gap at 3 cm/s, the touch force
     pressed the tool onto it: a 10 ms graze at 0.2 N, too short to classify it. Beside the way to g*

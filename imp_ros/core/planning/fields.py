@@ -115,18 +115,24 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
 
 
 def guard_probe(force: np.ndarray, tool_velocity: np.ndarray, directions: np.ndarray, speed_limits: np.ndarray,
-                max_damping: float, touch_force: float) -> np.ndarray:
+                max_damping: float, touch_force: float, external: np.ndarray | None = None) -> np.ndarray:
     """The probing force [N] (2,) with the viscous fields of the other objects near (``directions`` n_i
     (m, 2) unit, tool → object, ``speed_limits`` v_lim,i [m/s] (m,)): its push along each n_i capped
-    at max(D_max v_lim,i, touch_force) (``project_onto_caps``), and a brake D_max (ẋ·n_i − v_lim,i)
-    along each n_i the tool moves towards faster than v_lim,i. The probe pushes its object along its
-    line; the object may give way, and the tool, following it, slid into an unknown neighbour at
-    3.4 cm/s, a first touch of 6.8 N (random layout 26)."""
+    at max(D_max v_lim,i, touch_force), less the push of ``external`` [N] (2,), the probed object's
+    measured reaction, along n_i where it pushes towards it (``project_onto_caps``; as in
+    ``limit_towards``), and a brake D_max (ẋ·n_i − v_lim,i) along each n_i the tool moves towards
+    faster than v_lim,i. The probe pushes its object along its line; the object may give way, and
+    the tool, following it, slid into an unknown neighbour at 3.4 cm/s, a first touch of 6.8 N
+    (random layout 26). An elastic object pressed with 4 N, its contact turned as the tool slid round
+    it, threw the tool at its neighbour at 4.5 cm/s, a first touch of 2.6 N (random layout 21)."""
     directions = np.asarray(directions, dtype=float).reshape(-1, 2)
     if not len(directions):
         return force
     limits = np.asarray(speed_limits, dtype=float)
-    capped = project_onto_caps(np.asarray(force, dtype=float), directions, np.maximum(max_damping * limits, touch_force))
+    bounds = np.maximum(max_damping * limits, touch_force)
+    if external is not None:
+        bounds = bounds - np.maximum(directions @ np.asarray(external, dtype=float), 0.0)
+    capped = project_onto_caps(np.asarray(force, dtype=float), directions, bounds)
     excess = np.maximum(directions @ tool_velocity - limits, 0.0)
     return capped - max_damping * (excess @ directions)
 

@@ -222,7 +222,8 @@ class ReactivePlanner:
             _, units, gaps_near, creep = self._slowed(tool, objects, gaps, _mask(len(objects), inoperable), probed)
             force = guard_probe(force, tool_velocity, units, approach_speed_limit(
                 gaps_near, cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius), creep,
-                p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force)
+                p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force,
+                None if contact is None else -contact.force * contact.direction)
             intent = PERCEIVE
         else:
             force = self._approach_force(tool, tool_velocity, time, goal, local, objects, gaps, clearances,
