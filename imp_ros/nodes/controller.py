@@ -40,8 +40,8 @@ from imp_ros.core.control.inverse_kinematics import home_joint_positions
 from imp_ros.core.control.reaction_latency import ClockOffset, ReactionLatency
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
-from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, declare_parameters
 from imp_ros.nodes.runner import run_node
 from imp_ros.nodes.timing import CycleTimer

@@ -71,8 +71,8 @@ from imp_ros.core.skin.taxel_kinematics import KinematicsError
 from imp_ros.core.skin.taxel_stream import StreamParams, TaxelStream
 from imp_ros.core.understanding.proximity_points import MAX_RAY_SLOPE
 from imp_ros.drivers.tacsuit_transport import SerialTransport, Transport, TransportError, UdpTransport
-from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.conversions import diagnostics, to_seconds
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import MATCH_TIMEOUT, run_node, wait_for_matched
 from imp_ros.nodes.skin_messages import to_msg

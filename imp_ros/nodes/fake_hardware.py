@@ -37,8 +37,8 @@ from imp_ros.core.skin.calibration import CalibrationError, default_calibration_
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
 from imp_ros.core.skin.protocol import encode_frame
 from imp_ros.drivers.tacsuit_transport import UdpSender
-from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node, running
 from imp_ros.sim.skin import DeviceClock, SimulatedSkin, SkinNoise

@@ -62,8 +62,8 @@ from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams
 from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
-from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
 from imp_ros.nodes.skin_messages import from_msg
