@@ -102,6 +102,8 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
             raise SystemExit(f"--param {extra!r}: node {node!r} is not in the graph {sorted(names)}")
         run.setdefault(node, {})[name] = value
     run["fake_hardware"]["wait_for_subscribers"] = sum(s.joint_states for s in specs if s.name != "fake_hardware")
+    if RECORDER in names:  # the bag has every topic from t = 0
+        run["fake_hardware"]["wait_for_recorder"] = RECORDER
     for spec in specs:
         spec.overrides.update(run.get(spec.name, {}))
     by_name = {s.name: s for s in specs}

@@ -12,6 +12,7 @@ fake_hardware:
     ground_truth_rate: 100.0    # Hz, /ground_truth/objects
     gui: false
     wait_for_subscribers: 0     # hold time at 0 until /joint_states has this many subscribers (the bringup sets it)
+    wait_for_recorder: ""       # hold time at 0 until this node subscribes to every published topic (the bringup sets it)
     # Simulated TacSuit skin (imp_ros/sim/skin.py): frames of docs/tacsuit_protocol.md over UDP
     skin: true
     skin_rate: 200.0            # Hz, divides physics_rate

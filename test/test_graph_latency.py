@@ -1,4 +1,5 @@
-"""The controller's end-to-end reaction latency on /diagnostics, in a real-time run with a contact (graph test).
+"""A real-time run with a contact through the bringup (graph tests): the controller's end-to-end
+reaction latency on /diagnostics, and a bag that has every topic from the run's start.
 
 Times are not asserted (the benchmark measures them: ./imp bench --only latency); only that the
 reading is there, counts reactions and is a finite positive time made of its segments.
@@ -19,9 +20,10 @@ REPO = Path(__file__).resolve().parents[1]
 STAMP_ERROR_MS = 1.0  # ms, bound on the driver bridge's error in a frame's sensing stamp (docs/BENCHMARKS.md: 0.05-0.41)
 
 
-@pytest.mark.graph
-def test_controller_reports_a_finite_positive_reaction_latency_in_a_real_time_run_with_a_contact(tmp_path: Path) -> None:
-    run = tmp_path / "run"
+@pytest.fixture(scope="module")
+def real_time_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The bag of one real-time run of movable_on_line, shared by the tests of this module."""
+    run = tmp_path_factory.mktemp("latency") / "run"
     # Real time (no --fast): the latency is wall time. The tool meets the cylinder ~3 s into the run;
     # the run ends when the target is reached or at the wall-clock limit, whichever comes first.
     result = subprocess.run([sys.executable, str(REPO / "bringup" / "bringup.py"), "--scenario", "movable_on_line",
@@ -29,6 +31,27 @@ def test_controller_reports_a_finite_positive_reaction_latency_in_a_real_time_ru
                             capture_output=True, text=True, timeout=120)
     bag = run / "bag"
     assert bag.exists(), result.stdout[-3000:] + result.stderr[-3000:]
+    return bag
+
+
+@pytest.mark.graph
+def test_the_bag_of_a_real_time_run_has_every_topic_from_its_start(real_time_bag: Path) -> None:
+    """The fake hardware holds time at 0 until the recorder subscribes to every published topic
+    (``wait_for_recorder``): before, a real-time bag began 0.5–1.8 s late on the controller's,
+    the planner's, the skin's and the understanding's topics."""
+    for topic in ("/joint_states", "/clock", "/joint_command", "/planner/force", "/planner/intent",
+                  "/ground_truth/objects", "/skin/contacts", "/skin/taxels", "/understanding/objects"):
+        msg = next((m for _, m in read_topic(real_time_bag, topic)), None)
+        assert msg is not None, f"{topic} is not in the bag"
+        stamp = msg.clock if topic == "/clock" else msg.header.stamp
+        first = stamp.sec + stamp.nanosec * 1e-9
+        assert first < 0.05, f"{topic} begins at {first:.3f} s"
+
+
+@pytest.mark.graph
+def test_controller_reports_a_finite_positive_reaction_latency_in_a_real_time_run_with_a_contact(
+        real_time_bag: Path) -> None:
+    bag = real_time_bag
     statuses = [{kv.key: kv.value for kv in status.values}
                 for _, msg in read_topic(bag, "/diagnostics") for status in msg.status
                 if status.name.split(":")[0] == "controller"]

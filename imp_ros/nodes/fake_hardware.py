@@ -40,6 +40,7 @@ from imp_ros.drivers.tacsuit_transport import UdpSender
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
+from imp_ros.nodes.recorder import ROS_INTERNAL_TOPICS
 from imp_ros.nodes.runner import run_node, running
 from imp_ros.sim.skin import DeviceClock, SimulatedSkin, SkinNoise
 from imp_ros.sim.world import SimWorld
@@ -57,6 +58,8 @@ PARAMS = [
     Param("gui", False, "open a PyBullet window"),
     Param("wait_for_subscribers", 0, "before time starts, wait (up to 30 s wall) until /joint_states has this "
           "many subscribers, so that none misses the run's start (the bringup sets it)", 0, 100),
+    Param("wait_for_recorder", "", "before time starts, wait (up to the same 30 s) until the node of this name "
+          "subscribes to every topic there is, so that the bag has each from t = 0 (the bringup sets it)"),
     Param("skin", True, "simulate the TacSuit skin and send its frames over UDP"),
     Param("skin_rate", 200.0, "skin frames per second [Hz]; divides physics_rate", 1.0, 1000.0),
     Param("skin_host", "127.0.0.1", "address the skin frames are sent to (the driver bridge)"),
@@ -236,14 +239,28 @@ class FakeHardware(Node):
         self.world.close()
 
     def wait_for_subscribers(self, executor: Executor, timeout: float = 30.0) -> None:
-        """Hold time at 0 until /joint_states has ``wait_for_subscribers`` subscribers (or ``timeout`` [s] wall)."""
+        """Hold time at 0 until /joint_states has ``wait_for_subscribers`` subscribers and the node
+        ``wait_for_recorder`` subscribes to every topic (or ``timeout`` [s] wall)."""
         deadline = time.monotonic() + timeout
-        while running() and self.state_pub.get_subscription_count() < self.p["wait_for_subscribers"]:
+        while running() and (self.state_pub.get_subscription_count() < self.p["wait_for_subscribers"]
+                             or self.unrecorded_topics()):
             if time.monotonic() > deadline:
                 self.get_logger().warning(f"{self.state_pub.get_subscription_count()} of "
-                                          f"{self.p['wait_for_subscribers']} subscribers after {timeout:.0f} s: starting")
+                                          f"{self.p['wait_for_subscribers']} subscribers, topics not recorded "
+                                          f"{self.unrecorded_topics()} after {timeout:.0f} s: starting")
                 return
             executor.spin_once(timeout_sec=0.01)
+
+    def unrecorded_topics(self) -> list[str]:
+        """The published topics the node ``wait_for_recorder`` does not subscribe to yet (none without
+        one; a recorder skips /rosout and /parameter_events unless told otherwise, and a topic that
+        nobody publishes)."""
+        recorder = self.p["wait_for_recorder"]
+        if not recorder:
+            return []
+        return [topic for topic, _ in self.get_topic_names_and_types()
+                if topic not in ROS_INTERNAL_TOPICS and self.count_publishers(topic)
+                and not any(info.node_name == recorder for info in self.get_subscriptions_info_by_topic(topic))]
 
     def run(self, executor: Executor) -> None:
         """Main loop: publish, wait (lock-step) or pace (real time), command, step."""
