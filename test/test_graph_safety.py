@@ -32,6 +32,7 @@ class Probe:
         self.robot = RobotModel(load_robot_config().tool)
         self.speeds: list[tuple[float, float]] = []  # (sim time [s], planar tool speed [m/s])
         self.diagnostics: dict[str, dict[str, str]] = {}
+        self.diagnostics_stamp: dict[str, float] = {}  # robot time [s] of each node's latest diagnostics
         self.last_force_stamp = -math.inf
         self.node.create_subscription(JointState, "/joint_states", self._on_state, 100)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
@@ -47,6 +48,7 @@ class Probe:
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            self.diagnostics_stamp[status.name] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
     def _on_force(self, msg: WrenchStamped) -> None:
         self.last_force_stamp = max(self.last_force_stamp, msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
@@ -90,8 +92,10 @@ def test_watchdog_holds_the_arm_when_the_planner_is_killed(graph: Graph, probe: 
     wait_until(lambda: probe.sim_time > last_command + 0.5, 30, probe.spin, "0.5 s of sim time after the kill")
     after = [s for t, s in probe.speeds if t >= last_command + 0.2]
     assert after and max(after) < 1e-3, f"tool still moving at {max(after) * 1e3:.2f} mm/s 0.2 s after the last command"
-    wait_until(lambda: probe.diagnostics.get("controller", {}).get("holding") == "True", 5, probe.spin,
-               "the controller to report holding")
+    # diagnostics come once a second: the latest may be from before the planner's first command
+    wait_until(lambda: probe.diagnostics_stamp.get("controller", -math.inf) > last_command + 0.2, 5, probe.spin,
+               "the controller's diagnostics after the kill")
+    assert probe.diagnostics["controller"]["holding"] == "True"
     assert int(probe.diagnostics["controller"]["watchdog_holds"]) >= 1
 
 
