@@ -39,13 +39,17 @@ def test_the_bag_of_a_real_time_run_has_every_topic_from_its_start(real_time_bag
     """The fake hardware holds time at 0 until the recorder subscribes to every published topic
     (``wait_for_recorder``): before, a real-time bag began 0.5–1.8 s late on the controller's,
     the planner's, the skin's and the understanding's topics."""
-    for topic in ("/joint_states", "/clock", "/joint_command", "/planner/force", "/planner/intent",
-                  "/ground_truth/objects", "/skin/contacts", "/skin/taxels", "/understanding/objects"):
+    # the answers to the first state begin with it; the skin's topics with the first frame the bridge
+    # places on a joint state (tens of ms into the run), the understanding's with them
+    begins = {"/joint_states": 0.05, "/clock": 0.05, "/ground_truth/objects": 0.05, "/joint_command": 0.05,
+              "/planner/force": 0.05, "/planner/intent": 0.05, "/skin/contacts": 0.25, "/skin/taxels": 0.25,
+              "/understanding/objects": 0.25}
+    for topic, latest in begins.items():
         msg = next((m for _, m in read_topic(real_time_bag, topic)), None)
         assert msg is not None, f"{topic} is not in the bag"
         stamp = msg.clock if topic == "/clock" else msg.header.stamp
         first = stamp.sec + stamp.nanosec * 1e-9
-        assert first < 0.05, f"{topic} begins at {first:.3f} s"
+        assert first < latest, f"{topic} begins at {first:.3f} s"
 
 
 @pytest.mark.graph

@@ -148,7 +148,8 @@ def test_a_recorder_starved_for_a_second_and_a_half_loses_no_joint_state(graph: 
     recorder = graph.start(node_spec("recorder", output=str(bag), use_sim_time=True))
     wait_until(lambda: any("Recording /joint_states" in line for line in recorder.tail(50)), 30, probe.spin,
                "the recorder to subscribe to /joint_states")
-    probe.spin(1.0)
+    recording = probe.sim_time  # −inf until the probe has its first joint state (discovery can be slow)
+    wait_until(lambda: probe.sim_time > max(recording, 0.0) + 1.0, 30, probe.spin, "1 s of joint states")
     recorder.popen.send_signal(signal.SIGSTOP)
     stopped_at = probe.sim_time
     probe.spin(1.5)
