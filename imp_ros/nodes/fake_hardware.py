@@ -40,8 +40,7 @@ from imp_ros.drivers.tacsuit_transport import UdpSender
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
-from imp_ros.nodes.recorder import ROS_INTERNAL_TOPICS
-from imp_ros.nodes.runner import run_node, running
+from imp_ros.nodes.runner import ROS_INTERNAL_TOPICS, run_node, running
 from imp_ros.sim.skin import DeviceClock, SimulatedSkin, SkinNoise
 from imp_ros.sim.world import SimWorld
 

@@ -32,6 +32,7 @@ from imp_ros.nodes.params import ParameterError
 SPIN_TIMEOUT = 0.1  # s, longest wait of one spin_once: bounds the reaction to a shutdown
 MATCH_TIMEOUT = 5.0  # s wall, lock-step: the longest wait of a node's first output for its subscribers
 MATCH_POLL = 0.01  # s between two looks at the subscriber counts
+ROS_INTERNAL_TOPICS = frozenset({"/rosout", "/parameter_events"})  # every rclpy node publishes them, for ROS itself
 _stop = threading.Event()  # set by SIGINT or SIGTERM
 
 
