@@ -7,13 +7,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
 def local_target(tool: np.ndarray, target: np.ndarray, energy_radius: float) -> np.ndarray:
     """g* [m]: ``target`` itself if inside ε(tool), else the point of ε's boundary closest to it (eq. 30)."""
     offset = target - tool
-    distance = float(np.linalg.norm(offset))
+    distance = math.sqrt(offset @ offset)  # np.linalg.norm's sum, without its overhead
     if distance <= energy_radius:
         return target.copy()
     return tool + offset * (energy_radius / distance)

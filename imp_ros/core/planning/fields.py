@@ -98,8 +98,10 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
       than the tool between a fixed and an unknown object (random layouts 2 and 12).
 
     Across every n_i, unchanged: passing an object is free."""
-    directions = np.atleast_2d(np.asarray(directions, dtype=float))
-    limits = np.broadcast_to(np.asarray(speed_limits, dtype=float), (len(directions),))
+    directions = np.asarray(directions, dtype=float).reshape(-1, 2)
+    limits = np.asarray(speed_limits, dtype=float)
+    if limits.ndim == 0:
+        limits = np.full(len(directions), limits)
     external = np.zeros(2) if external is None else np.asarray(external, dtype=float)
     force = np.asarray(force, dtype=float)
     along = directions @ force
@@ -228,12 +230,9 @@ def pushing_force(belief: ObjectBelief, displacement: float, tool_velocity: np.n
     return min(max(expected, 0.0), max_force) * direction
 
 
-def surface_gaps(tool: np.ndarray, objects: list[ObjectBelief], tool_radius: float) -> np.ndarray:
-    """Distance [m] (k,) between the tool's surface (a disc of ``tool_radius``) and each object's outline."""
-    if not objects:
-        return np.empty(0)
-    centres = np.array([o.centre for o in objects])
-    radii = np.array([o.radius for o in objects])
+def surface_gaps(tool: np.ndarray, centres: np.ndarray, radii: np.ndarray, tool_radius: float) -> np.ndarray:
+    """Distance [m] (k,) between the tool's surface (a disc of ``tool_radius``) and each object's outline,
+    the discs of centres [m] (k, 2) and radii [m] (k,)."""
     return np.hypot(centres[:, 0] - tool[0], centres[:, 1] - tool[1]) - radii - tool_radius
 
 

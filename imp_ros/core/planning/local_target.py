@@ -33,6 +33,7 @@ from imp_ros.core.world import local_target
 
 CANDIDATES = 72  # points on ε's boundary, every 5°
 SIDE_HYSTERESIS = 0.01  # m
+_TINY = np.finfo(float).tiny  # a move's squared length [m²] is at least this: 0 / it is 0, as for the tool itself
 _RING = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, CANDIDATES, endpoint=False)), np.sin(a)])
 
 
@@ -50,17 +51,21 @@ def free_mask(tool: np.ndarray, points: np.ndarray, obstacles: list[Obstacle]) -
     going deeper (its nearest point to the centre is where it starts)."""
     if not obstacles:
         return np.ones(len(points), dtype=bool)
-    centres = np.array([o.centre for o in obstacles])  # (k, 2)
-    radii2 = np.array([o.radius for o in obstacles])[None, :] ** 2  # (1, k)
-    dx, dy = (points[:, 0] - tool[0])[:, None], (points[:, 1] - tool[1])[:, None]  # (m, 1): the moves
-    ox, oy = (centres[:, 0] - tool[0])[None, :], (centres[:, 1] - tool[1])[None, :]  # (1, k): tool → centre
-    length2 = dx * dx + dy * dy
-    along = np.clip((dx * ox + dy * oy) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)  # (m, k)
+    # (k, m) arrays, the m points along the inner axis: numpy's small broadcasts cost more than the arithmetic
+    discs = np.array([(o.centre[0], o.centre[1], o.radius) for o in obstacles])  # (k, 3)
+    ox, oy = (discs[:, 0] - tool[0])[:, None], (discs[:, 1] - tool[1])[:, None]  # (k, 1): tool → centre
+    radii2 = (discs[:, 2] ** 2)[:, None]
+    dx, dy = points[:, 0] - tool[0], points[:, 1] - tool[1]  # (m,): the moves
+    length2 = np.maximum(dx * dx + dy * dy, _TINY)
+    along = np.minimum(np.maximum((dx * ox + dy * oy) / length2, 0.0), 1.0)  # (k, m)
     ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
-    tool_inside = ox * ox + oy * oy < radii2  # (1, k)
-    reachable = np.where(tool_inside, along == 0.0, ex * ex + ey * ey >= radii2)
+    reachable = ex * ex + ey * ey >= radii2
+    tool_inside = ox * ox + oy * oy < radii2  # (k, 1)
+    if tool_inside.any():
+        reachable = np.where(tool_inside, along == 0.0, reachable)
     px, py = dx - ox, dy - oy  # point − centre
-    return (reachable & (px * px + py * py >= radii2)).all(axis=1)
+    reachable &= px * px + py * py >= radii2
+    return reachable.all(axis=0)
 
 
 def free(tool: np.ndarray, point: np.ndarray, obstacles: list[Obstacle]) -> bool:
@@ -70,7 +75,7 @@ def free(tool: np.ndarray, point: np.ndarray, obstacles: list[Obstacle]) -> bool
 
 def discs_crossed(start: np.ndarray, end: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Whether the segment start → end [m] (2,) passes inside each disc, centres (k, 2) and radii (k,) [m]."""
-    return _crossings(start[None, :], end[None, :], centres, radii)[0]
+    return _crossings(start[None, :], end[None, :], centres, radii)[:, 0]
 
 
 def side(tool: np.ndarray, goal: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -91,12 +96,13 @@ _PAIRS_PER_CHUNK = 16384  # ``_blocked_pairs`` tests this many segment–disc pa
 
 def _crossings(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Whether each segment starts[i] → ends[i] (n, 2) [m] passes inside each disc j, centres (k, 2) and
-    radii (k,) [m] (n, k): its point nearest the centre closer than the radius (touching is not)."""
-    dx, dy = (ends[:, 0] - starts[:, 0])[:, None], (ends[:, 1] - starts[:, 1])[:, None]  # (n, 1)
-    ox, oy = centres[None, :, 0] - starts[:, 0, None], centres[None, :, 1] - starts[:, 1, None]  # (n, k): → centre
-    along = np.clip((dx * ox + dy * oy) / np.maximum(dx * dx + dy * dy, 1e-18), 0.0, 1.0)
+    radii (k,) [m] (k, n: the segments along the inner axis, as in ``free_mask``): its point nearest the
+    centre closer than the radius (touching is not)."""
+    dx, dy = ends[:, 0] - starts[:, 0], ends[:, 1] - starts[:, 1]  # (n,)
+    ox, oy = centres[:, 0, None] - starts[:, 0], centres[:, 1, None] - starts[:, 1]  # (k, n): → centre
+    along = np.minimum(np.maximum((dx * ox + dy * oy) / np.maximum(dx * dx + dy * dy, 1e-18), 0.0), 1.0)
     ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
-    return ex * ex + ey * ey < ((radii - _TOUCH) ** 2)[None, :]
+    return ex * ex + ey * ey < ((radii - _TOUCH) ** 2)[:, None]
 
 
 def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -108,7 +114,7 @@ def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, ra
     step = max(1, _PAIRS_PER_CHUNK // len(radii))
     for first in range(0, len(starts), step):
         out[first:first + step] = _crossings(starts[first:first + step], ends[first:first + step], centres,
-                                             radii).any(axis=1)
+                                             radii).any(axis=0)
     return out
 
 
@@ -136,7 +142,7 @@ class Roadmap:
         """d_O(p, g) [m] (m,) for points (m, 2) [m] outside the discs: |p − g| when g is seen from p, else
         the least |p − c| + d_O(c, g) over the corners c that p sees; ∞ when none leads to g."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        return self._distance(points, self._via(points))
+        return self._distance(points, self._via(points), np.hypot(*(self.goal - points).T))
 
     def nearest(self, points: np.ndarray, penalty: np.ndarray) -> int | None:
         """The index of the point (m, 2) [m] with the least d_O + ``penalty`` [m] (m,) (the first of
@@ -145,15 +151,15 @@ class Roadmap:
         the next batch is above the best found; the bound is d_O itself where the cheapest way is in
         sight, so one batch is the rule."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        via = self._via(points)
-        bound = np.minimum(np.hypot(*(self.goal - points).T), via.min(axis=1, initial=np.inf)) + penalty
+        via, direct = self._via(points), np.hypot(*(self.goal - points).T)
+        bound = np.minimum(direct, via.min(axis=1, initial=np.inf)) + penalty
         order = np.argsort(bound, kind="stable")
         best, best_cost = None, np.inf
         for first in range(0, len(order), _POINTS_PER_BATCH):
             batch = order[first:first + _POINTS_PER_BATCH]
             if bound[batch[0]] > best_cost or not np.isfinite(bound[batch[0]]):
                 break
-            cost = self._distance(points[batch], via[batch]) + penalty[batch]
+            cost = self._distance(points[batch], via[batch], direct[batch]) + penalty[batch]
             for index, value in zip(batch, cost):
                 if value < best_cost or (value == best_cost and best is not None and index < best):
                     best, best_cost = int(index), float(value)
@@ -164,13 +170,13 @@ class Roadmap:
         return np.hypot(points[:, None, 0] - self.corners[None, :, 0], points[:, None, 1] - self.corners[None, :, 1]) \
             + self.corner_distance[None, :]
 
-    def _distance(self, points: np.ndarray, via: np.ndarray) -> np.ndarray:
-        """``distance`` with the points' ``_via``: each point's corners are tested ``_CORNERS_PER_ROUND``
-        at a time, cheapest first (the goal with the first), until one is in sight: that one is the way."""
-        direct = np.hypot(*(self.goal - points).T)
-        goal = np.repeat(self.goal[None, :], len(points), axis=0)
+    def _distance(self, points: np.ndarray, via: np.ndarray, direct: np.ndarray) -> np.ndarray:
+        """``distance`` with the points' ``_via`` and straight-line distances to the goal [m] (m,): each
+        point's corners are tested ``_CORNERS_PER_ROUND`` at a time, cheapest first (the goal with the
+        first), until one is in sight: that one is the way."""
         if not len(self.radii):
             return direct
+        goal = np.repeat(self.goal[None, :], len(points), axis=0)
         if not len(self.corners):
             return np.where(_blocked_pairs(points, goal, self.centres, self.radii), np.inf, direct)
         order = np.argsort(via, axis=1)  # each point's corners, cheapest first
@@ -180,7 +186,7 @@ class Roadmap:
             chunk = order[rows, start:start + _CORNERS_PER_ROUND]  # (r, c)
             starts, ends = np.repeat(points[rows], chunk.shape[1], axis=0), self.corners[chunk.ravel()]
             if start == 0:  # the goal in the first round: in sight, no corner does better (triangle inequality)
-                starts, ends = np.vstack([points, starts]), np.vstack([goal, ends])
+                starts, ends = np.concatenate([points, starts]), np.concatenate([goal, ends])
             blocked = _blocked_pairs(starts, ends, self.centres, self.radii)
             if start == 0:
                 out, blocked = np.where(blocked[:n], np.inf, direct), blocked[n:]
@@ -231,7 +237,8 @@ def free_local_target(tool: np.ndarray, goal: np.ndarray, energy_radius: float, 
     direct = local_target(tool, goal, energy_radius)
     if not obstacles:
         return direct
-    candidates = np.vstack([goal, direct, tool + energy_radius * _RING])  # one sight test for g and them all
+    # one sight test for g and them all
+    candidates = np.concatenate([goal[None, :], direct[None, :], tool + energy_radius * _RING])
     reachable = free_mask(tool, candidates, obstacles)
     if reachable[:2].all():
         return direct  # g in sight: d_O = |p − g|, least at g's projection on ε
@@ -241,9 +248,9 @@ def free_local_target(tool: np.ndarray, goal: np.ndarray, energy_radius: float, 
         return tool.copy()
     penalty = np.zeros(len(candidates))
     if previous is not None:
-        preferred = side(tool, goal, previous[None, :])[0]
+        sides = side(tool, goal, np.concatenate([previous[None, :], candidates]))
+        preferred, sides = sides[0], sides[1:]
         if preferred != 0.0:
-            sides = side(tool, goal, candidates)
             penalty = SIDE_HYSTERESIS * ((sides != preferred) & (sides != 0.0))
     best = ways.nearest(candidates, penalty)
     if best is None:  # no way round the known obstacles: the straight line decides

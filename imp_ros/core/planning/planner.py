@@ -160,6 +160,21 @@ def _mask(size: int, indices: list[int]) -> np.ndarray:
     return mask
 
 
+@dataclass(frozen=True)
+class _Discs:
+    """A tick's objects as arrays: centres [m] (k, 2), radii [m] (k,), whether each is unknown (k,)."""
+
+    centres: np.ndarray
+    radii: np.ndarray
+    unknown: np.ndarray
+
+    @staticmethod
+    def of(objects: list[ObjectBelief]) -> _Discs:
+        return _Discs(np.array([o.centre for o in objects], dtype=float).reshape(-1, 2),
+                      np.array([o.radius for o in objects], dtype=float),
+                      np.array([o.unknown for o in objects], dtype=bool))
+
+
 def towards(tool: np.ndarray, point: np.ndarray) -> np.ndarray:
     """The unit vector (2,) from the tool to ``point`` [m]."""
     offset = point - tool
@@ -207,9 +222,10 @@ class ReactivePlanner:
         by_id = {o.id: o for o in objects}
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
-        gaps = surface_gaps(tool, objects, p.tool_radius)
+        discs = _Discs.of(objects)
+        gaps = surface_gaps(tool, discs.centres, discs.radii, p.tool_radius)
         inoperable = [i for i, o in enumerate(objects) if self._inoperable(o)]
-        clearances = self._clearances(goal, objects, inoperable)
+        clearances = self._clearances(goal, discs, inoperable)
         obstacles = [Obstacle(objects[i].centre, objects[i].radius + p.tool_radius + clearances[i])
                      for i in inoperable]
         local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target,
@@ -219,14 +235,15 @@ class ReactivePlanner:
             force = probing_force(p.probing, probe.start, probe.direction, time - probe.start_time, tool, tool_velocity)
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             probed = probe.pressed | {probe.object_id} | ({touched.id} if touched is not None else set())
-            _, units, gaps_near, creep = self._slowed(tool, objects, gaps, _mask(len(objects), inoperable), probed)
+            _, units, gaps_near, creep = self._slowed(tool, objects, discs, gaps, _mask(len(objects), inoperable),
+                                                      probed)
             force = guard_probe(force, tool_velocity, units, approach_speed_limit(
                 gaps_near, cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius), creep,
                 p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force,
                 None if contact is None else -contact.force * contact.direction)
             intent = PERCEIVE
         else:
-            force = self._approach_force(tool, tool_velocity, time, goal, local, objects, gaps, clearances,
+            force = self._approach_force(tool, tool_velocity, time, goal, local, objects, discs, gaps, clearances,
                                          _mask(len(objects), inoperable), contact, touched, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
@@ -263,18 +280,19 @@ class ReactivePlanner:
         return [replace(o, label=self.decided[o.id]) if self.decided.get(o.id, o.label) != o.label else o
                 for o in objects]
 
-    def _slowed(self, tool: np.ndarray, objects: list[ObjectBelief], gaps: np.ndarray, inoperable: np.ndarray,
-                exclude: set[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _slowed(self, tool: np.ndarray, objects: list[ObjectBelief], discs: _Discs, gaps: np.ndarray,
+                inoperable: np.ndarray, exclude: set[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The objects within ε the tool is slowed towards, nearest first: the unknown and the operable
         ones (met at push_speed) but the ``inoperable`` (mask) and those with an id in ``exclude``. Their
         indices (m,), unit directions from the tool (m, 2), gaps [m] (m,) and creep speeds [m/s] (m,)."""
         p = self.params
         near = np.argsort(gaps, kind="stable")
         near = near[(gaps[near] < p.energy_radius) & ~inoperable[near]]
-        near = np.array([i for i in near if objects[i].id not in exclude], dtype=int)
-        offsets = np.array([objects[i].centre for i in near]).reshape(-1, 2) - tool
+        if exclude:
+            near = np.array([i for i in near if objects[i].id not in exclude], dtype=int)
+        offsets = discs.centres[near] - tool
         units = offsets / np.maximum(np.hypot(offsets[:, 0], offsets[:, 1]), 1e-9)[:, None]
-        creep = np.array([p.safe_speed if objects[i].unknown else p.push_speed for i in near])
+        creep = np.where(discs.unknown[near], p.safe_speed, p.push_speed)
         return near, units, gaps[near], creep
 
     def _squeezed(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
@@ -312,7 +330,7 @@ class ReactivePlanner:
         self._probe = probe
         return probe
 
-    def _clearances(self, goal: np.ndarray, objects: list[ObjectBelief], inoperable: list[int]) -> np.ndarray:
+    def _clearances(self, goal: np.ndarray, discs: _Discs, inoperable: list[int]) -> np.ndarray:
         """The clearance [m] (k,) kept from each object (the obstacle discs of g* and the roadmap, the
         repulsion's and the walls' reach; ``inoperable``: the indices of the inoperable objects):
         ``clearance``, the margin for the outline's uncertainty, where the layout leaves room for it;
@@ -327,10 +345,10 @@ class ReactivePlanner:
           objects seemed shut in, and the tool went round and round it (random layouts 0 and 17).
           Passages narrower than that stay shut."""
         p = self.params
-        out = np.clip(surface_gaps(goal, objects, p.tool_radius) - GOAL_MARGIN, 0.0, p.clearance)
+        out = np.minimum(np.maximum(surface_gaps(goal, discs.centres, discs.radii, p.tool_radius) - GOAL_MARGIN, 0.0),
+                         p.clearance)
         if len(inoperable) > 1:
-            centres = np.array([objects[i].centre for i in inoperable])
-            radii = np.array([objects[i].radius for i in inoperable])
+            centres, radii = discs.centres[inoperable], discs.radii[inoperable]
             free = (np.hypot(centres[:, None, 0] - centres[None, :, 0], centres[:, None, 1] - centres[None, :, 1])
                     - radii[:, None] - radii[None, :] - 2.0 * p.tool_radius) / 2.0  # either side of the tool
             np.fill_diagonal(free, np.inf)
@@ -339,7 +357,8 @@ class ReactivePlanner:
         return out
 
     def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float, goal: np.ndarray,
-                        local: np.ndarray, objects: list[ObjectBelief], gaps: np.ndarray, clearances: np.ndarray,
+                        local: np.ndarray, objects: list[ObjectBelief], discs: _Discs, gaps: np.ndarray,
+                        clearances: np.ndarray,
                         inoperable: np.ndarray, contact: Contact | None, touched: ObjectBelief | None,
                         unexplained: np.ndarray | None) -> np.ndarray:
         """F* of the intent s_p (module docstring) at ``time`` [s]; ``gaps`` [m] from the tool's surface to
@@ -378,9 +397,9 @@ class ReactivePlanner:
         pushed = {touched.id} if touched is not None and touched.operable else set()
         if pushed & self.blocking:
             inoperable = inoperable | np.array([o.id in pushed for o in objects], dtype=bool)
-        slowed, units, gaps_near, creep = self._slowed(tool, objects, gaps, inoperable, pushed)
-        directions = list(units)
-        limits = list(approach_speed_limit(gaps_near, cruise, creep, p.approach_deceleration, p.creep_gap))
+        slowed, units, gaps_near, creep = self._slowed(tool, objects, discs, gaps, inoperable, pushed)
+        directions = [units]  # (m, 2) arrays, and their speed limits (m,), joined for limit_towards
+        limits = [approach_speed_limit(gaps_near, cruise, creep, p.approach_deceleration, p.creep_gap)]
         near = np.argsort(gaps, kind="stable")
         # within the creep gap an inoperable object is a wall even where its clearance is 0 (the target
         # inside it: a pushed object stuck on the target was pressed at 2 N for 100 s, random layout 21)
@@ -395,21 +414,21 @@ class ReactivePlanner:
         # an unknown object within the creep gap that the way to g* does not go through is passed, not
         # pressed: a wall too (the touch force pressed the tool onto one it was passing at 3 cm/s, a
         # 10 ms graze too short to classify it, random layout 33)
-        creeping = np.array([objects[i].unknown for i in slowed], dtype=bool) & (gaps_near < p.creep_gap)
+        creeping = discs.unknown[slowed] & (gaps_near < p.creep_gap)
         if creeping.any():
-            centres = np.array([objects[i].centre for i in slowed[creeping]])
-            reach = np.array([objects[i].radius for i in slowed[creeping]]) + p.tool_radius
-            walls = np.vstack([walls, units[creeping][~discs_crossed(tool, local, centres, reach)]])
+            crossed = discs_crossed(tool, local, discs.centres[slowed[creeping]], discs.radii[slowed[creeping]] + p.tool_radius)
+            walls = np.vstack([walls, units[creeping][~crossed]])
         if contact is not None and touched is None:  # something the object list does not explain
-            directions.append(contact.direction)
-            limits.append(p.safe_speed)
+            directions.append(contact.direction[None, :])
+            limits.append(np.array([p.safe_speed]))
         if unexplained is not None and len(unexplained):
             sectors, sector_gaps = nearest_per_sector(tool, unexplained, p.tool_radius, p.energy_radius)
-            directions.extend(sectors)
-            limits.extend(approach_speed_limit(sector_gaps, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
-        if directions:
+            directions.append(sectors)
+            limits.append(approach_speed_limit(sector_gaps, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
+        directions = np.concatenate(directions)
+        if len(directions):
             reaction = np.zeros(2) if contact is None else -contact.force * contact.direction
-            drive = limit_towards(drive, tool_velocity, np.array(directions), np.array(limits), p.viscous_gain,
+            drive = limit_towards(drive, tool_velocity, directions, np.concatenate(limits), p.viscous_gain,
                                   p.max_damping, p.touch_force, reaction, walls)
         elif len(walls):
             drive = holding_off(drive, walls)
