@@ -12,13 +12,19 @@ from imp_ros.core.planning.belief import Contact, ObjectBelief, skin_contact, un
 from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, holding_off, limit_towards,
                                           nearest_per_sector, project_onto_caps, pushing_force, repulsive_force)
 from imp_ros.core.skin.taxel_stream import STATUS_VALID, TaxelReading
-from imp_ros.core.planning.local_target import Obstacle, free, free_local_target, roadmap
+from imp_ros.core.planning.local_target import Obstacles, free, free_local_target, roadmap
 from imp_ros.core.planning.planner import APPROACH, PERCEIVE, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 
 P = PlannerParams()
 CRUISE = P.attraction_gain * P.energy_radius / P.viscous_gain
 X = np.array([1.0, 0.0])
+
+
+def discs(*layout: tuple[float, float, float]) -> Obstacles:
+    """Obstacle discs from (x, y, radius) [m] each."""
+    table = np.array(layout, dtype=float).reshape(-1, 3)
+    return Obstacles(table[:, :2], table[:, 2])
 
 
 def post(label: str = "unknown", x: float = 0.56, **model) -> ObjectBelief:
@@ -97,14 +103,14 @@ def test_a_lost_contact_ends_the_probe():
 
 def test_g_star_goes_round_an_inoperable_object_and_keeps_its_side():
     goal = np.array([0.8, 0.0])
-    obstacle = Obstacle(np.array([0.56, 0.0]), 0.04 + 0.02 + 0.01)
+    obstacle = discs((0.56, 0.0, 0.04 + 0.02 + 0.01))
     tool = np.array([0.48, 0.001])
-    first = free_local_target(tool, goal, 0.08, [obstacle])
-    assert free(tool, first, [obstacle]) and abs(first[1]) > 0.03
+    first = free_local_target(tool, goal, 0.08, obstacle)
+    assert free(tool, first, obstacle) and abs(first[1]) > 0.03
     mirrored = np.array([0.48, -0.001])
-    kept = free_local_target(mirrored, goal, 0.08, [obstacle], previous=first)
+    kept = free_local_target(mirrored, goal, 0.08, obstacle, previous=first)
     assert np.sign(kept[1]) == np.sign(first[1]), "no flip to the other side for a millimetre"
-    assert np.allclose(free_local_target(tool, np.array([0.48, 0.3]), 0.08, [obstacle]), [0.48, 0.081])
+    assert np.allclose(free_local_target(tool, np.array([0.48, 0.3]), 0.08, obstacle), [0.48, 0.081])
 
 
 def test_the_hausdorff_point_is_off_the_line_between_tool_and_target():
@@ -255,26 +261,24 @@ def test_g_star_goes_round_a_wall_of_inoperable_objects_instead_of_shuttling_alo
     tool stepping towards g* shuttled along the wall; along the way round (the roadmap) it goes round
     one end and reaches the target."""
     clearance = P.tool_radius + P.clearance
-    wall = [Obstacle(np.array([0.496, -0.033]), 0.052 + clearance),
-            Obstacle(np.array([0.487, 0.086]), 0.07 + clearance)]
+    wall = discs((0.496, -0.033, 0.052 + clearance), (0.487, 0.086, 0.07 + clearance))
     goal, tool, previous = np.array([0.643, 0.024]), np.array([0.40, -0.003]), None
     for _ in range(300):  # 5 mm steps towards g*: 1.5 m, three times the way round
         previous = free_local_target(tool, goal, P.energy_radius, wall, previous)
         step = previous - tool
         tool = tool + step * min(1.0, 0.005 / max(float(np.linalg.norm(step)), 1e-9))
-        assert all(np.linalg.norm(tool - o.centre) >= o.radius - 1e-6 for o in wall)
+        assert (np.linalg.norm(tool - wall.centres, axis=1) >= wall.radii - 1e-6).all()
     assert np.linalg.norm(tool - goal) < 0.005
 
 
 def test_the_roadmap_distance_is_the_way_round_and_infinite_where_the_target_is_shut_in():
-    disc = Obstacle(np.array([0.0, 0.0]), 0.1)
-    ways = roadmap(np.array([0.3, 0.0]), [disc])
+    ways = roadmap(np.array([0.3, 0.0]), discs((0.0, 0.0, 0.1)))
     seen, behind = ways.distance(np.array([[0.3, 0.2], [-0.3, 0.0]]))
     assert seen == pytest.approx(0.2)
     tangent = math.sqrt(0.3**2 - 0.1**2)  # the shortest way: tangent, arc, tangent
     assert behind == pytest.approx(2 * tangent + 0.1 * (math.pi - 2 * math.acos(0.1 / 0.3)), rel=0.01)
-    ring = [Obstacle(np.array([0.3 + 0.15 * math.cos(a), 0.15 * math.sin(a)]), 0.08)
-            for a in np.arange(8) * math.pi / 4]  # discs overlapping all round the target
+    ring = discs(*((0.3 + 0.15 * math.cos(a), 0.15 * math.sin(a), 0.08)
+                   for a in np.arange(8) * math.pi / 4))  # discs overlapping all round the target
     assert not np.isfinite(roadmap(np.array([0.3, 0.0]), ring).distance(np.array([[-0.3, 0.0]]))).any()
 
 
@@ -283,15 +287,16 @@ def test_the_roadmaps_nearest_point_is_the_least_distance_plus_penalty_of_all_of
     layouts of 1-15 discs with the target in the open, behind them or shut in, ties to the first."""
     rng = np.random.default_rng(7)
     tried = shut = 0
-    ring = [Obstacle(np.array([0.3 + 0.15 * math.cos(a), 0.15 * math.sin(a)]), 0.08) for a in np.arange(8) * math.pi / 4]
+    ring = [(0.3 + 0.15 * math.cos(a), 0.15 * math.sin(a), 0.08) for a in np.arange(8) * math.pi / 4]
     for trial in range(300):
         k = int(rng.integers(1, 16))
-        discs = [Obstacle(rng.uniform(-0.15, 0.15, 2), float(rng.uniform(0.03, 0.08))) for _ in range(k)]
+        layout = [(*rng.uniform(-0.15, 0.15, 2), float(rng.uniform(0.03, 0.08))) for _ in range(k)]
         if trial % 10 == 0:  # the target shut in by a ring of discs
-            discs = discs[:3] + ring
-        ways = roadmap(np.array([0.3, 0.0]) if trial % 10 == 0 else rng.uniform(-0.3, 0.3, 2), discs)
+            layout = layout[:3] + ring
+        obstacles = discs(*layout)
+        ways = roadmap(np.array([0.3, 0.0]) if trial % 10 == 0 else rng.uniform(-0.3, 0.3, 2), obstacles)
         points = rng.uniform(-0.3, 0.5, (int(rng.integers(1, 40)), 2))
-        points = points[[all(np.linalg.norm(p - d.centre) > d.radius for d in discs) for p in points]]
+        points = points[[(np.linalg.norm(p - obstacles.centres, axis=1) > obstacles.radii).all() for p in points]]
         if not len(points):
             continue
         penalty = 0.01 * rng.integers(0, 2, len(points))

@@ -2,7 +2,7 @@
 
 Paper → code: the convergence domain 𝒳_con is the part of ε (the disc of radius r_p about the
 tool) that the tool can reach in a straight line without entering an inoperable object's
-disc grown by the tool's radius and a clearance (``Obstacle``; the planner's ``_clearances``).
+disc grown by the tool's radius and a clearance (``Obstacles``; the planner's ``_clearances``).
 g* is its point nearest to the target g (the minimum-distance principle of eq. 30; the paper's
 "shortest safe spatial state toward the target"): g itself when it lies in 𝒳_con, else the best of
 g's projection on ε and ``CANDIDATES`` points of ε's boundary. With an obstacle, nearly equal
@@ -38,23 +38,27 @@ _RING = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, CANDIDATES, e
 
 
 @dataclass(frozen=True)
-class Obstacle:
-    """A disc the tool's centre must stay out of: centre [m] (2,), radius [m] (object + tool + clearance)."""
+class Obstacles:
+    """The discs the tool's centre must stay out of: centres [m] (k, 2), radii [m] (k,) (object + tool +
+    clearance)."""
 
-    centre: np.ndarray
-    radius: float
+    centres: np.ndarray
+    radii: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.radii)
 
 
-def free_mask(tool: np.ndarray, points: np.ndarray, obstacles: list[Obstacle]) -> np.ndarray:
+def free_mask(tool: np.ndarray, points: np.ndarray, obstacles: Obstacles) -> np.ndarray:
     """Whether each of ``points`` (m, 2) [m] is out of every obstacle and reachable from the tool in a
     straight line (m,): the move keeps out of each obstacle, or, from inside one, leaves it without
     going deeper (its nearest point to the centre is where it starts)."""
-    if not obstacles:
+    if not len(obstacles):
         return np.ones(len(points), dtype=bool)
     # (k, m) arrays, the m points along the inner axis: numpy's small broadcasts cost more than the arithmetic
-    discs = np.array([(o.centre[0], o.centre[1], o.radius) for o in obstacles])  # (k, 3)
-    ox, oy = (discs[:, 0] - tool[0])[:, None], (discs[:, 1] - tool[1])[:, None]  # (k, 1): tool → centre
-    radii2 = (discs[:, 2] ** 2)[:, None]
+    centres = obstacles.centres
+    ox, oy = (centres[:, 0] - tool[0])[:, None], (centres[:, 1] - tool[1])[:, None]  # (k, 1): tool → centre
+    radii2 = (obstacles.radii ** 2)[:, None]
     dx, dy = points[:, 0] - tool[0], points[:, 1] - tool[1]  # (m,): the moves
     length2 = np.maximum(dx * dx + dy * dy, _TINY)
     along = np.minimum(np.maximum((dx * ox + dy * oy) / length2, 0.0), 1.0)  # (k, m)
@@ -68,7 +72,7 @@ def free_mask(tool: np.ndarray, points: np.ndarray, obstacles: list[Obstacle]) -
     return reachable.all(axis=0)
 
 
-def free(tool: np.ndarray, point: np.ndarray, obstacles: list[Obstacle]) -> bool:
+def free(tool: np.ndarray, point: np.ndarray, obstacles: Obstacles) -> bool:
     """``free_mask`` for one point (2,)."""
     return bool(free_mask(tool, point[None, :], obstacles)[0])
 
@@ -200,11 +204,10 @@ class Roadmap:
         return out
 
 
-def roadmap(goal: np.ndarray, obstacles: list[Obstacle]) -> Roadmap:
+def roadmap(goal: np.ndarray, obstacles: Obstacles) -> Roadmap:
     """The ``Roadmap`` to ``goal`` [m] round ``obstacles``: O(n²) for n = 16 corners per obstacle."""
     goal = np.asarray(goal, dtype=float)
-    centres = np.array([o.centre for o in obstacles], dtype=float).reshape(-1, 2)
-    radii = np.array([o.radius for o in obstacles], dtype=float)
+    centres, radii = obstacles.centres.reshape(-1, 2), obstacles.radii
     keep = np.hypot(*(centres - goal).T) > radii
     centres, radii = centres[keep], radii[keep]
     corners = (centres[:, None, :] + radii[:, None, None] * _CORNERS[None, :, :]).reshape(-1, 2)
@@ -228,14 +231,14 @@ def roadmap(goal: np.ndarray, obstacles: list[Obstacle]) -> Roadmap:
     return Roadmap(goal, centres, radii, corners, distance[1:])
 
 
-def free_local_target(tool: np.ndarray, goal: np.ndarray, energy_radius: float, obstacles: list[Obstacle],
+def free_local_target(tool: np.ndarray, goal: np.ndarray, energy_radius: float, obstacles: Obstacles,
                       previous: np.ndarray | None = None,
                       ways: Callable[[], Roadmap] | None = None) -> np.ndarray:
     """g* [m] (module docstring); the tool itself when no point of ε is reachable. ``ways``: gives the
     roadmap to ``goal`` round ``obstacles`` (``roadmap``; built here when not given), asked for only
     when g is out of sight."""
     direct = local_target(tool, goal, energy_radius)
-    if not obstacles:
+    if not len(obstacles):
         return direct
     # one sight test for g and them all
     candidates = np.concatenate([goal[None, :], direct[None, :], tool + energy_radius * _RING])

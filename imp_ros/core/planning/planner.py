@@ -68,7 +68,7 @@ from imp_ros.core.planning.belief import Contact, ObjectBelief
 from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, guard_probe,
                                           hausdorff_point, holding_off, limit_towards, nearest_per_sector,
                                           pushing_force, repulsive_force, surface_gaps, viscous_force)
-from imp_ros.core.planning.local_target import Obstacle, Roadmap, discs_crossed, free_local_target, roadmap
+from imp_ros.core.planning.local_target import Obstacles, Roadmap, discs_crossed, free_local_target, roadmap
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 from imp_ros.core.world import in_target_domain
 
@@ -226,8 +226,7 @@ class ReactivePlanner:
         gaps = surface_gaps(tool, discs.centres, discs.radii, p.tool_radius)
         inoperable = [i for i, o in enumerate(objects) if self._inoperable(o)]
         clearances = self._clearances(goal, discs, inoperable)
-        obstacles = [Obstacle(objects[i].centre, objects[i].radius + p.tool_radius + clearances[i])
-                     for i in inoperable]
+        obstacles = Obstacles(discs.centres[inoperable], discs.radii[inoperable] + p.tool_radius + clearances[inoperable])
         local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target,
                                   lambda: self._roadmap(goal, obstacles))
         self._previous_target = local
@@ -261,12 +260,12 @@ class ReactivePlanner:
             contact_force=0.0 if contact is None else contact.force,
         )
 
-    def _roadmap(self, goal: np.ndarray, obstacles: list[Obstacle]) -> Roadmap:
+    def _roadmap(self, goal: np.ndarray, obstacles: Obstacles) -> Roadmap:
         """The ways to ``goal`` round every inoperable object known (``local_target.roadmap``), rebuilt
         only when the goal or an obstacle has moved, or grown, by ``ROADMAP_TOLERANCE`` or the obstacles
         are others (the object list changes at the understanding's 10 Hz and the tracker's circles
         jitter by a millimetre; g*'s own test of the straight lines always takes the obstacles of now)."""
-        key = np.array([[*goal, 0.0]] + [[*o.centre, o.radius] for o in obstacles])
+        key = np.concatenate([[goal[0], goal[1], 0.0], obstacles.centres.ravel(), obstacles.radii])
         if (self._ways is None or self._ways[0].shape != key.shape
                 or np.abs(self._ways[0] - key).max() > ROADMAP_TOLERANCE):
             self._ways = (key, roadmap(goal, obstacles))
