@@ -63,12 +63,11 @@ def free_mask(tool: np.ndarray, points: np.ndarray, obstacles: Obstacles) -> np.
     length2 = np.maximum(dx * dx + dy * dy, _TINY)
     along = np.minimum(np.maximum((dx * ox + dy * oy) / length2, 0.0), 1.0)  # (k, m)
     ex, ey = along * dx - ox, along * dy - oy  # nearest point − centre
-    reachable = ex * ex + ey * ey >= radii2
+    reachable = ex * ex + ey * ey >= radii2  # the move keeps out, and so the point, on it, is out
     tool_inside = ox * ox + oy * oy < radii2  # (k, 1)
     if tool_inside.any():
-        reachable = np.where(tool_inside, along == 0.0, reachable)
-    px, py = dx - ox, dy - oy  # point − centre
-    reachable &= px * px + py * py >= radii2
+        px, py = dx - ox, dy - oy  # point − centre
+        reachable = np.where(tool_inside, (along == 0.0) & (px * px + py * py >= radii2), reachable)
     return reachable.all(axis=0)
 
 
@@ -112,14 +111,11 @@ def _crossings(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii:
 def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Whether each segment starts[i] → ends[i] (n, 2) [m] passes inside one of the discs (k, 2), (k,) [m]
     (n,) (``_crossings``), in chunks of at most ``_PAIRS_PER_CHUNK`` segment–disc pairs."""
-    out = np.zeros(len(starts), dtype=bool)
-    if not len(radii):
-        return out
+    if not len(radii) or not len(starts):
+        return np.zeros(len(starts), dtype=bool)
     step = max(1, _PAIRS_PER_CHUNK // len(radii))
-    for first in range(0, len(starts), step):
-        out[first:first + step] = _crossings(starts[first:first + step], ends[first:first + step], centres,
-                                             radii).any(axis=0)
-    return out
+    return np.concatenate([_crossings(starts[first:first + step], ends[first:first + step], centres, radii).any(axis=0)
+                           for first in range(0, len(starts), step)])
 
 
 def _blocked(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -158,15 +154,16 @@ class Roadmap:
         via, direct = self._via(points), np.hypot(*(self.goal - points).T)
         bound = np.minimum(direct, via.min(axis=1, initial=np.inf)) + penalty
         order = np.argsort(bound, kind="stable")
-        best, best_cost = None, np.inf
+        bounds = bound[order].tolist()
+        best, best_cost = None, math.inf
         for first in range(0, len(order), _POINTS_PER_BATCH):
-            batch = order[first:first + _POINTS_PER_BATCH]
-            if bound[batch[0]] > best_cost or not np.isfinite(bound[batch[0]]):
+            if bounds[first] > best_cost or not math.isfinite(bounds[first]):
                 break
+            batch = order[first:first + _POINTS_PER_BATCH]
             cost = self._distance(points[batch], via[batch], direct[batch]) + penalty[batch]
-            for index, value in zip(batch, cost):
+            for index, value in zip(batch.tolist(), cost.tolist()):
                 if value < best_cost or (value == best_cost and best is not None and index < best):
-                    best, best_cost = int(index), float(value)
+                    best, best_cost = index, value
         return best
 
     def _via(self, points: np.ndarray) -> np.ndarray:
@@ -180,27 +177,28 @@ class Roadmap:
         first), until one is in sight: that one is the way."""
         if not len(self.radii):
             return direct
-        goal = np.repeat(self.goal[None, :], len(points), axis=0)
+        n = len(points)
+        goal = np.repeat(self.goal[None, :], n, axis=0)
         if not len(self.corners):
             return np.where(_blocked_pairs(points, goal, self.centres, self.radii), np.inf, direct)
         order = np.argsort(via, axis=1)  # each point's corners, cheapest first
-        n = len(points)
-        out, rows = np.full(n, np.inf), np.arange(n)
-        for start in range(0, len(self.corners), _CORNERS_PER_ROUND):
-            chunk = order[rows, start:start + _CORNERS_PER_ROUND]  # (r, c)
-            starts, ends = np.repeat(points[rows], chunk.shape[1], axis=0), self.corners[chunk.ravel()]
-            if start == 0:  # the goal in the first round: in sight, no corner does better (triangle inequality)
-                starts, ends = np.concatenate([points, starts]), np.concatenate([goal, ends])
-            blocked = _blocked_pairs(starts, ends, self.centres, self.radii)
-            if start == 0:
-                out, blocked = np.where(blocked[:n], np.inf, direct), blocked[n:]
-            costs = np.where(blocked.reshape(chunk.shape), np.inf, via[rows[:, None], chunk])
-            out[rows] = np.minimum(out[rows], costs.min(axis=1))  # the cheapest corner in sight is the way
-            rows = rows[~np.isfinite(out[rows])]
-            if start + _CORNERS_PER_ROUND < len(self.corners):  # corners that lead nowhere are not tried
-                rows = rows[np.isfinite(via[rows, order[rows, start + _CORNERS_PER_ROUND]])]
+        chunk = order[:, :_CORNERS_PER_ROUND]
+        # the goal with the first round: in sight, no corner does better (triangle inequality)
+        blocked = _blocked_pairs(np.concatenate([points, np.repeat(points, chunk.shape[1], axis=0)]),
+                                 np.concatenate([goal, self.corners[chunk.ravel()]]), self.centres, self.radii)
+        costs = np.where(blocked[n:].reshape(chunk.shape), np.inf, via[np.arange(n)[:, None], chunk])
+        out = np.minimum(np.where(blocked[:n], np.inf, direct), costs.min(axis=1))  # the cheapest in sight
+        rows = (~np.isfinite(out)).nonzero()[0]
+        for start in range(_CORNERS_PER_ROUND, len(self.corners), _CORNERS_PER_ROUND):
+            rows = rows[np.isfinite(via[rows, order[rows, start]])]  # corners that lead nowhere are not tried
             if not len(rows):
                 break
+            chunk = order[rows, start:start + _CORNERS_PER_ROUND]  # (r, c)
+            blocked = _blocked_pairs(np.repeat(points[rows], chunk.shape[1], axis=0), self.corners[chunk.ravel()],
+                                     self.centres, self.radii)
+            costs = np.where(blocked.reshape(chunk.shape), np.inf, via[rows[:, None], chunk])
+            out[rows] = np.minimum(out[rows], costs.min(axis=1))
+            rows = rows[~np.isfinite(out[rows])]
         return out
 
 

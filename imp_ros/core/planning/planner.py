@@ -153,7 +153,7 @@ class _Push:
     progress_point: np.ndarray | None = None  # m, the tool then
 
 
-def _mask(size: int, indices: list[int]) -> np.ndarray:
+def _mask(size: int, indices: np.ndarray) -> np.ndarray:
     """A boolean array of ``size``, true at ``indices``."""
     mask = np.zeros(size, dtype=bool)
     mask[indices] = True
@@ -224,7 +224,7 @@ class ReactivePlanner:
         probe = self._update_probe(tool, time, contact, touched, by_id)
         discs = _Discs.of(objects)
         gaps = surface_gaps(tool, discs.centres, discs.radii, p.tool_radius)
-        inoperable = [i for i, o in enumerate(objects) if self._inoperable(o)]
+        inoperable = np.array([i for i, o in enumerate(objects) if self._inoperable(o)], dtype=int)
         clearances = self._clearances(goal, discs, inoperable)
         obstacles = Obstacles(discs.centres[inoperable], discs.radii[inoperable] + p.tool_radius + clearances[inoperable])
         local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target,
@@ -329,7 +329,7 @@ class ReactivePlanner:
         self._probe = probe
         return probe
 
-    def _clearances(self, goal: np.ndarray, discs: _Discs, inoperable: list[int]) -> np.ndarray:
+    def _clearances(self, goal: np.ndarray, discs: _Discs, inoperable: np.ndarray) -> np.ndarray:
         """The clearance [m] (k,) kept from each object (the obstacle discs of g* and the roadmap, the
         repulsion's and the walls' reach; ``inoperable``: the indices of the inoperable objects):
         ``clearance``, the margin for the outline's uncertainty, where the layout leaves room for it;
