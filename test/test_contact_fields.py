@@ -4,6 +4,7 @@ probing, pushing operable objects, going round inoperable ones, the Hausdorff po
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -111,6 +112,19 @@ def test_g_star_goes_round_an_inoperable_object_and_keeps_its_side():
     kept = free_local_target(mirrored, goal, 0.08, obstacle, previous=first)
     assert np.sign(kept[1]) == np.sign(first[1]), "no flip to the other side for a millimetre"
     assert np.allclose(free_local_target(tool, np.array([0.48, 0.3]), 0.08, obstacle), [0.48, 0.081])
+
+
+def test_g_star_follows_an_inoperable_object_that_moves_or_changes_class_between_ticks():
+    """The clearances and obstacle discs are kept while the objects stay as they are (``_layout``): the
+    tick after the object moves off the line, or another, movable one, takes its place, g* is on the
+    line again."""
+    planner, tool = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005), np.array([0.48, 0.0])
+    g_star = [planner.tick(tool, np.zeros(2), 0.01 * i, [belief]).local_target[1] for i, belief in enumerate(
+        [post("fixed"), post("fixed"), replace(post("fixed"), centre=np.array([0.56, 0.3])),
+         replace(post("movable"), id=2), post("fixed")])]
+    assert abs(g_star[0]) > 0.03 and g_star[1] == g_star[0], "round the fixed object, on the same side"
+    assert g_star[2] == g_star[3] == 0.0, "on the line: the fixed object moved away, a movable one there"
+    assert abs(g_star[4]) > 0.03, "round it again"
 
 
 def test_the_hausdorff_point_is_off_the_line_between_tool_and_target():

@@ -200,6 +200,7 @@ class ReactivePlanner:
         self._push: _Push | None = None
         self._previous_target: np.ndarray | None = None
         self._ways: tuple[np.ndarray, Roadmap] | None = None  # the roadmap to the goal and its key (``_roadmap``)
+        self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
 
     def _advance(self, tool: np.ndarray, time: float) -> None:
         while self.active_target < len(self.targets) and in_target_domain(
@@ -225,8 +226,7 @@ class ReactivePlanner:
         discs = _Discs.of(objects)
         gaps = surface_gaps(tool, discs.centres, discs.radii, p.tool_radius)
         inoperable = np.array([i for i, o in enumerate(objects) if self._inoperable(o)], dtype=int)
-        clearances = self._clearances(goal, discs, inoperable)
-        obstacles = Obstacles(discs.centres[inoperable], discs.radii[inoperable] + p.tool_radius + clearances[inoperable])
+        clearances, obstacles = self._layout(goal, discs, inoperable)
         local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target,
                                   lambda: self._roadmap(goal, obstacles))
         self._previous_target = local
@@ -328,6 +328,18 @@ class ReactivePlanner:
             probe = _Probe(touched.id, time, tool.copy(), towards(tool, touched.centre), time)
         self._probe = probe
         return probe
+
+    def _layout(self, goal: np.ndarray, discs: _Discs, inoperable: np.ndarray) -> tuple[np.ndarray, Obstacles]:
+        """The clearances [m] (k,) kept from the objects (``_clearances``, read-only) and the obstacle discs of
+        the inoperable ones (``inoperable``: their indices), worked out again only when the goal or the
+        objects are others: the object list changes at the understanding's 10 Hz, the planner ticks at 100."""
+        key = np.concatenate([[len(discs.radii), len(inoperable)], goal, discs.centres.ravel(), discs.radii, inoperable])
+        if self._layouts is None or self._layouts[0].shape != key.shape or not (self._layouts[0] == key).all():
+            clearances = self._clearances(goal, discs, inoperable)
+            clearances.flags.writeable = False
+            reach = discs.radii[inoperable] + self.params.tool_radius + clearances[inoperable]
+            self._layouts = (key, clearances, Obstacles(discs.centres[inoperable], reach))
+        return self._layouts[1], self._layouts[2]
 
     def _clearances(self, goal: np.ndarray, discs: _Discs, inoperable: np.ndarray) -> np.ndarray:
         """The clearance [m] (k,) kept from each object (the obstacle discs of g* and the roadmap, the
