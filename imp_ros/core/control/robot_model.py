@@ -11,6 +11,7 @@ Symbols of the paper (eqs. 35, 36) and their names here:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,9 +20,15 @@ import pinocchio as pin
 from imp_ros.core.robot_description import JOINT_NAMES, TOOL_TIP_FRAME, ToolSpec, robot_urdf_text
 
 
+@functools.cache
+def _below_diagonal(size: int) -> np.ndarray:
+    """The mask of the entries below the diagonal of a (size, size) matrix."""
+    return np.tri(size, k=-1, dtype=bool)
+
+
 def _symmetric(upper: np.ndarray) -> np.ndarray:
-    """Full symmetric matrix from Pinocchio's upper-triangular M."""
-    return np.triu(upper) + np.triu(upper, 1).T
+    """Full symmetric matrix from Pinocchio's upper-triangular M (what lies below its diagonal is not M)."""
+    return np.where(_below_diagonal(len(upper)), upper.T, upper)
 
 
 @dataclass(frozen=True)
