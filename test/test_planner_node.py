@@ -84,6 +84,18 @@ class Hardware:
             self.spin(0.001)
 
 
+    def burst(self, start: float, states: int, frame_delay: float) -> None:
+        """``states`` states from ``start`` [s] at once, as a fake hardware behind the wall clock sends them,
+        then, ``frame_delay`` [s] of wall time later, the frame of ``start``."""
+        for k in range(states):
+            state = JointState(name=list(JOINTS), position=Q_HOME, velocity=[0.0] * 6)
+            state.header.stamp = to_time_msg(start + k * STATE_PERIOD)
+            self.state_pub.publish(state)
+        self.spin(frame_delay)
+        self.contact_pub.publish(pressed(start))
+        self.spin(0.001)
+
+
 @pytest.fixture
 def hardware() -> Iterator[Hardware]:
     with ros_participant(Hardware) as hardware:
@@ -115,6 +127,18 @@ def test_a_real_time_tick_waits_for_the_frame_of_its_own_instant(graph: Graph, h
     # /diagnostics come once a second: the first one heard may be from before the skipped frame
     wait_until(lambda: int(hardware.diagnostics.get("late_frames", 0)) >= 1, 5, hardware.spin,
                "the planner's diagnostics to count the late frame")
+
+
+def test_a_tick_waits_for_its_frame_in_wall_time_too_when_the_states_come_in_a_burst(graph: Graph,
+                                                                                      hardware: Hardware) -> None:
+    """Catching up, the fake hardware sent 8 ms of states at once: the tick of the first waits for its frame,
+    1 ms of wall time later, rather than go on with the one 5 ms older at the state 4 ms on."""
+    _ticks_after_start(graph, hardware)
+    hardware.intents.clear()
+    hardware.burst(2.5, 5, 0.001)
+    hardware.run(2.51, 0.04)
+    hardware.spin(0.2)
+    assert math.isclose(hardware.intents[2.5], 2.5, abs_tol=1e-6), hardware.intents
 
 
 def test_without_the_wait_a_tick_takes_the_frame_before_its_instant(graph: Graph, hardware: Hardware) -> None:

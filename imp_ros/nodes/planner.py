@@ -33,8 +33,8 @@ are ready: a first message lost to it would be waited for in vain).
 In real time the newest of each input is used, as it comes, with one wait (``frame_wait``): a tick
 whose newest /skin/contacts (not stale) were sensed more than half a ``frame_period`` before its
 state is held until the next ones come (the fake hardware sends the frame of an instant just after
-that instant's state, so the frame of the tick's own instant is on its way), ``frame_wait`` of robot time at most:
-the first state that much later ticks it on what it has (``late_frames`` on /diagnostics counts
+that instant's state, so the frame of the tick's own instant is on its way), ``frame_wait`` of robot
+time and of wall time at most (``_waited_enough``): the first state after both ticks it on what it has (``late_frames`` on /diagnostics counts
 those). The bridge takes ~1 ms (p99 ~3 ms) to turn a frame into contacts, so a wait of one state
 period (2 ms) is too short half the time. Without the wait each tick uses the frame a period
 older: the command that answers a contact comes ~3 ms later (docs/BENCHMARKS.md).
@@ -109,7 +109,7 @@ PARAMS = [
     Param("frame_period", 0.005, "a skin frame is sensed every this long [s] (1 / the skin's rate; 0: no skin)",
           0.0, 1.0),
     Param("frame_wait", 0.004, "real time: a tick whose newest skin contacts are older than half a frame period "
-          "waits for the next ones, this much robot time at most [s] (0: no wait)", 0.0, 0.1),
+          "waits for the next ones, this much robot time and wall time at most [s] (0: no wait)", 0.0, 0.1),
     Param("lockstep_understanding_period", 0.1, "lock-step: the understanding publishes once per this much "
           "reading time [s] (1 / its publish_rate; 0: no understanding node)", 0.0, 10.0),
     Param("lockstep_understanding_lag", 0.01, "lock-step: a tick on the state t takes the understanding's "
@@ -179,8 +179,7 @@ class PlannerNode(Node):
         """Tick on the first state at or past the next period boundary (real time: a held tick first)."""
         stamp = to_seconds(msg.header.stamp)
         self.last_state_stamp = max(self.last_state_stamp, stamp)
-        if not self.lockstep and self.waiting is not None and \
-                stamp >= min(self.waiting[1] + self.p["frame_wait"], self.next_tick) - 1e-7:
+        if not self.lockstep and self.waiting is not None and self._waited_enough(stamp):
             self._tick_held(late=True)  # its frame did not come in time (or the next tick is due)
         if stamp < self.next_tick - 1e-7:
             return
@@ -246,6 +245,15 @@ class PlannerNode(Node):
             return
         self.contact_log.add(frame_of(to_seconds(msg.header.stamp), self.p["frame_period"]), msg)
         self._try_waiting()
+
+    def _waited_enough(self, stamp: float) -> bool:
+        """Real time: whether the held tick goes on without its frame at a state of ``stamp`` [s]: the next
+        tick is due, or ``frame_wait`` has passed in robot time and in wall time alike. A fake hardware
+        behind the wall clock sends its states in a burst to catch up: 4 ms of robot time came in well
+        under a millisecond, before the bridge had the frame, and the tick went on with the one 5 ms older."""
+        _, held, _, _, since = self.waiting
+        wait = self.p["frame_wait"]
+        return stamp >= self.next_tick - 1e-7 or (stamp >= held + wait - 1e-7 and time.monotonic() - since >= wait)
 
     def _frame_due(self, stamp: float) -> bool:
         """Real time: whether a tick on the state of ``stamp`` [s] waits for a newer skin frame than it has."""
