@@ -33,7 +33,7 @@ from imp_ros.core.world import local_target
 
 CANDIDATES = 72  # points on ε's boundary, every 5°
 SIDE_HYSTERESIS = 0.01  # m
-_TINY = np.finfo(float).tiny  # a move's squared length [m²] is at least this: 0 / it is 0, as for the tool itself
+_TINY = np.finfo(float).tiny  # m², the least squared move length divided by: the tool's own point gives 0 / it = 0
 _RING = np.column_stack([np.cos(a := np.linspace(0.0, 2.0 * np.pi, CANDIDATES, endpoint=False)), np.sin(a)])
 
 

@@ -170,6 +170,7 @@ class _Discs:
 
     @staticmethod
     def of(objects: list[ObjectBelief]) -> _Discs:
+        """The arrays of ``objects``."""
         return _Discs(np.array([o.centre for o in objects], dtype=float).reshape(-1, 2),
                       np.array([o.radius for o in objects], dtype=float),
                       np.array([o.unknown for o in objects], dtype=bool))
