@@ -74,9 +74,7 @@ class Hardware:
         instant 1 ms after the first state at or past it (frames whose index is in ``skip_frames`` never come)."""
         for k in range(int(round(seconds / STATE_PERIOD))):
             stamp = start + k * STATE_PERIOD
-            state = JointState(name=list(JOINTS), position=Q_HOME, velocity=[0.0] * 6)
-            state.header.stamp = to_time_msg(stamp)
-            self.state_pub.publish(state)
+            self.publish_state(stamp)
             self.spin(0.001)
             frame = math.floor(stamp / FRAME_PERIOD + 1e-6)
             if stamp - frame * FRAME_PERIOD < STATE_PERIOD - 1e-9 and frame not in skip_frames:
@@ -84,13 +82,17 @@ class Hardware:
             self.spin(0.001)
 
 
+    def publish_state(self, stamp: float) -> None:
+        """The arm at home, at rest, stamped ``stamp`` [s]."""
+        state = JointState(name=list(JOINTS), position=Q_HOME, velocity=[0.0] * 6)
+        state.header.stamp = to_time_msg(stamp)
+        self.state_pub.publish(state)
+
     def burst(self, start: float, states: int, frame_delay: float) -> None:
         """``states`` states from ``start`` [s] at once, as a fake hardware behind the wall clock sends them,
         then, ``frame_delay`` [s] of wall time later, the frame of ``start``."""
         for k in range(states):
-            state = JointState(name=list(JOINTS), position=Q_HOME, velocity=[0.0] * 6)
-            state.header.stamp = to_time_msg(start + k * STATE_PERIOD)
-            self.state_pub.publish(state)
+            self.publish_state(start + k * STATE_PERIOD)
         self.spin(frame_delay)
         self.contact_pub.publish(pressed(start))
         self.spin(0.001)

@@ -34,10 +34,11 @@ In real time the newest of each input is used, as it comes, with one wait (``fra
 whose newest /skin/contacts (not stale) were sensed more than half a ``frame_period`` before its
 state is held until the next ones come (the fake hardware sends the frame of an instant just after
 that instant's state, so the frame of the tick's own instant is on its way), ``frame_wait`` of robot
-time and of wall time at most (``_waited_enough``): the first state after both ticks it on what it has (``late_frames`` on /diagnostics counts
-those). The bridge takes ~1 ms (p99 ~3 ms) to turn a frame into contacts, so a wait of one state
-period (2 ms) is too short half the time. Without the wait each tick uses the frame a period
-older: the command that answers a contact comes ~3 ms later (docs/BENCHMARKS.md).
+time and of wall time at most (``_waited_enough``): the first state after both ticks it on what it
+has (``late_frames`` on /diagnostics counts those). The bridge takes ~1 ms (p99 ~3 ms) to turn a
+frame into contacts, so a wait of one state period (2 ms) is too short half the time. Without the
+wait each tick uses the frame a period older: the command that answers a contact comes ~3 ms later
+(docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations

@@ -370,9 +370,8 @@ class ReactivePlanner:
 
     def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float, goal: np.ndarray,
                         local: np.ndarray, objects: list[ObjectBelief], discs: _Discs, gaps: np.ndarray,
-                        clearances: np.ndarray,
-                        inoperable: np.ndarray, contact: Contact | None, touched: ObjectBelief | None,
-                        unexplained: np.ndarray | None) -> np.ndarray:
+                        clearances: np.ndarray, inoperable: np.ndarray, contact: Contact | None,
+                        touched: ObjectBelief | None, unexplained: np.ndarray | None) -> np.ndarray:
         """F* of the intent s_p (module docstring) at ``time`` [s]; ``gaps`` [m] from the tool's surface to
         each object, ``clearances`` [m] kept from each (``_clearances``), ``inoperable`` whether each is
         (the touched object may become so here: ``blocking``)."""
@@ -428,7 +427,8 @@ class ReactivePlanner:
         # 10 ms graze too short to classify it, random layout 33)
         creeping = discs.unknown[slowed] & (gaps_near < p.creep_gap)
         if creeping.any():
-            crossed = discs_crossed(tool, local, discs.centres[slowed[creeping]], discs.radii[slowed[creeping]] + p.tool_radius)
+            passed = slowed[creeping]
+            crossed = discs_crossed(tool, local, discs.centres[passed], discs.radii[passed] + p.tool_radius)
             walls = np.vstack([walls, units[creeping][~crossed]])
         if contact is not None and touched is None:  # something the object list does not explain
             directions.append(contact.direction[None, :])
