@@ -17,7 +17,7 @@ from imp_ros.core.scenario import load_scenario
 from imp_ros.core.skin.calibration import default_calibration_path, load_calibration, to_si
 from imp_ros.core.skin.layout import default_layout_path, load_layout
 from imp_ros.core.skin.protocol import RAW_MAX, FrameDecoder, encode_frame
-from imp_ros.sim.skin import RAY_START, DeviceClock, SimulatedSkin, SkinNoise, rays_meeting_boxes
+from imp_ros.sim.skin import RAY_START, DeviceClock, SimulatedSkin, SkinNoise, segment_box_entries
 from imp_ros.sim.world import SimWorld
 
 CONFIG = load_robot_config()
@@ -57,34 +57,47 @@ def post_world():
     world.close()
 
 
-def test_rays_meeting_boxes_never_misses_a_segment_that_enters_a_box():
+def test_segment_box_entries_are_where_a_sampled_segment_first_enters_each_box():
     rng = np.random.default_rng(0)
-    starts = rng.uniform(-1, 1, (4000, 3))
-    ends = starts + rng.normal(0, 0.5, (4000, 3))
-    ends[:50, 1:] = starts[:50, 1:]  # axis-parallel segments (zero direction components)
     corner = rng.uniform(-1, 0.5, (3, 3))
     boxes = np.stack([corner, corner + rng.uniform(0.05, 0.5, (3, 3))], axis=1)
-    u = np.linspace(0.0, 1.0, 400)
+    starts = rng.uniform(-1, 1, (4000, 3))
+    ends = starts + rng.normal(0, 0.5, (4000, 3))
+    starts[:50, 1:] = rng.uniform(boxes[0, 0, 1:], boxes[0, 1, 1:], (50, 2))  # in box 0's slabs in y and z,
+    starts[0, :2] = boxes[0, 0, 0] - 0.1, boxes[0, 0, 1]  # one on a face, into the box,
+    ends[:50, 1:] = starts[:50, 1:]  # all along x (zero direction components)
+    ends[0, 0] = boxes[0, 0, 0] + 0.1
+    ends[50:60] = starts[50:60]  # points
+    u = np.linspace(0.0, 1.0, 401)
     points = starts[:, None, :] + u[None, :, None] * (ends - starts)[:, None, :]
     inside = ((points[:, :, None, :] >= boxes[None, None, :, 0]) & (points[:, :, None, :] <= boxes[None, None, :, 1])).all(axis=3)
-    sampled = inside.any(axis=(1, 2))
-    meets = rays_meeting_boxes(starts, ends, boxes)
-    assert sampled.sum() > 100
-    assert np.all(meets[sampled]), "a segment with a point inside a box was culled"
-    assert meets.sum() - sampled.sum() < 0.02 * len(starts), "the slab test must be tight, not a pass-through"
+    sampled = inside.any(axis=1)  # (k, m)
+    entries = segment_box_entries(starts, ends, boxes)
+    assert sampled.sum() > 100 and sampled[:50, 0].sum() > 10 and sampled[0, 0]
+    assert np.all(np.isfinite(entries[sampled])), "a segment with a point inside a box was missed"
+    assert np.isfinite(entries).sum() - sampled.sum() < 0.02 * sampled.size, "the slab test must be tight"
+    first = np.where(sampled, u[np.argmax(inside, axis=1)], np.inf)
+    assert np.all((entries[sampled] <= first[sampled]) & (entries[sampled] >= first[sampled] - 1 / 400))
+    np.testing.assert_array_equal(entries[sampled & inside[:, 0]], 0.0)  # starts inside
 
 
-def test_culled_ray_cast_equals_casting_every_ray(post_world):
+def test_ray_cast_equals_pybullet_casting_every_ray(post_world):
+    """The rays solved on the table's box read what PyBullet's ray test reads, to a micrometre."""
     world, skin = post_world
     guess = home_joint_positions(ROBOT, CONFIG, 0.0)
-    for x in np.linspace(0.40, 0.47, 8):
-        guess = tool_at(world, x, 0.01, guess)
+    tested = 0
+    for x, z in zip(np.linspace(0.40, 0.47, 8), np.linspace(CONFIG.tool_height, 0.01, 8)):
+        guess = solve_tool_down(ROBOT, np.array([x, 0.01, z]), 0.3 * x, guess)
+        world.reset_robot(guess)
         positions, normals = skin.world_taxels()
-        culled = skin.proximity(positions, normals)
+        ours = skin.proximity(positions, normals)
         starts = positions + RAY_START * normals
         body, fraction = world.cast_rays(starts, positions + LAYOUT.proximity_range[:, None] * normals)
         every = np.where(body >= 0, RAY_START + fraction * (LAYOUT.proximity_range - RAY_START), np.inf)
-        np.testing.assert_array_equal(culled, every)
+        np.testing.assert_array_equal(np.isfinite(ours), np.isfinite(every))
+        np.testing.assert_allclose(ours[np.isfinite(ours)], every[np.isfinite(every)], rtol=0, atol=1e-6)
+        tested += np.sum(np.isfinite(every) & (body == world.table))
+    assert tested > 20, "rays on the table"
 
 
 def test_proximity_falls_monotonically_to_contact_and_force_appears_on_the_taxels_facing_the_post(post_world):

@@ -3,10 +3,15 @@
 Per frame, at the world's current time t:
 - pose: each taxel's position p and outward normal n in the world frame, from PyBullet's own link
   frames (not from Pinocchio, so that the bridge's forward kinematics is checked against the engine);
-- proximity d: a ray along n from p + ``RAY_START``·n to p + range·n (one batched ray test for all
-  taxels whose ray meets a body's bounding box); d = distance from p to the first hit on the table
-  or an object, else nothing within range. The arm is transparent to the rays, as the controller
-  of a real skin masks self-detections with the arm's model;
+- proximity d: a ray along n from p + ``RAY_START``·n to p + range·n; d = distance from p to the
+  first hit on the table or an object, else nothing within range. The arm is transparent to the
+  rays, as the controller of a real skin masks self-detections with the arm's model. A ray whose
+  segment meets an object's bounding box goes to PyBullet's ray test (one batch); one that meets
+  the table's box only is solved on that box, which is the table's exact shape (static and
+  axis-aligned; ``segment_box_entries``). PyBullet's ray test costs ~9 µs a ray here. The two
+  differ only within Bullet's 1 mm collision margin of the table: a start in that shell hits at 0
+  in PyBullet, at the true surface here, and a start inside the table hits at once here (a taxel
+  pressed into it) where PyBullet sees nothing;
 - force f: every contact point between the arm and another body gives its normal force to the
   nearest taxel facing it on the link it touches (none if that link carries no taxel);
 - noise: d + N(0, σ_d²), f + N(0, σ_f²), both seeded;
@@ -52,24 +57,23 @@ class DeviceClock:
         return self.offset + ros_time * (1.0 + self.drift_ppm * 1e-6)
 
 
-def rays_meeting_boxes(starts: np.ndarray, ends: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """Whether each segment (k, 3) → (k, 3) meets any axis-aligned box (m, 2, 3): (k,) bool.
+def segment_box_entries(starts: np.ndarray, ends: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Where each segment (k, 3) → (k, 3) enters each axis-aligned box (m, 2, 3), as the fraction
+    u ∈ [0, 1] of the way from start to end (0: it starts inside); +inf where it misses: (k, m).
 
-    Slab test: the segment s + u (e − s), u ∈ [0, 1], is inside box b on axis a for u between
-    (b_min,a − s_a)/(e_a − s_a) and (b_max,a − s_a)/(e_a − s_a); it meets the box when the three
-    intervals overlap.
+    Slab test: the segment s + u (e − s) is inside box b on axis a for u between
+    (b_min,a − s_a)/(e_a − s_a) and (b_max,a − s_a)/(e_a − s_a); it meets the box where the three
+    intervals and [0, 1] overlap. A zero direction component is taken as ±1e-300, so that the
+    axis's interval is everything or nothing (the box's faces included) without a 0/0.
     """
-    direction = (ends - starts)[:, None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        low = (boxes[None, :, 0, :] - starts[:, None, :]) / direction
-        high = (boxes[None, :, 1, :] - starts[:, None, :]) / direction
-    parallel = direction == 0.0  # inside the slab for every u, or for none
-    inside = (boxes[None, :, 0, :] <= starts[:, None, :]) & (starts[:, None, :] <= boxes[None, :, 1, :])
-    near = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(low, high))
-    far = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(low, high))
-    enter = np.maximum(near.max(axis=2), 0.0)
-    leave = np.minimum(far.min(axis=2), 1.0)
-    return (enter <= leave).any(axis=1)
+    direction = ends - starts
+    inverse = 1.0 / np.where(direction == 0.0, np.copysign(1e-300, direction), direction)
+    with np.errstate(over="ignore"):
+        low = (boxes[None, :, 0, :] - starts[:, None, :]) * inverse[:, None, :]
+        high = (boxes[None, :, 1, :] - starts[:, None, :]) * inverse[:, None, :]
+    enter = np.maximum(np.minimum(low, high).max(axis=2), 0.0)
+    leave = np.minimum(np.maximum(low, high).min(axis=2), 1.0)
+    return np.where(enter <= leave, enter, np.inf)
 
 
 class SimulatedSkin:
@@ -93,33 +97,34 @@ class SimulatedSkin:
         links = sorted(set(layout.links))
         self._pybullet_links = [world.link_indices[name] for name in links]
         self._taxels_of = {world.link_indices[name]: np.flatnonzero(np.array(layout.links) == name) for name in links}
+        self._link_slot = np.array([links.index(name) for name in layout.links])  # taxel → its link's row
 
     def world_taxels(self) -> tuple[np.ndarray, np.ndarray]:
         """Taxel positions [m] and unit normals (N, 3) in the world frame, from PyBullet's link frames."""
         client, layout = self.world.client, self.layout
         states = client.getLinkStates(self.world.robot, self._pybullet_links, computeForwardKinematics=True)
-        positions = np.empty((layout.count, 3))
-        normals = np.empty((layout.count, 3))
-        for link, state in zip(self._pybullet_links, states):
-            rotation = np.array(client.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-            rows = self._taxels_of[link]
-            positions[rows] = layout.positions[rows] @ rotation.T + state[4]
-            normals[rows] = layout.normals[rows] @ rotation.T
-        return positions, normals
+        rotations = np.array([client.getMatrixFromQuaternion(state[5]) for state in states]).reshape(-1, 3, 3)
+        origins = np.array([state[4] for state in states])
+        per_taxel = rotations[self._link_slot]
+        positions = np.einsum("nij,nj->ni", per_taxel, layout.positions) + origins[self._link_slot]
+        return positions, np.einsum("nij,nj->ni", per_taxel, layout.normals)
 
     def proximity(self, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
         """Distance [m] (N,) along each normal to the table or an object; +inf if none within range.
 
-        Only the rays whose segment meets a body's bounding box are cast (``rays_meeting_boxes``).
+        The rays that meet an object's bounding box are cast in PyBullet, the others solved on the
+        table's box (module docstring).
         """
         starts = positions + RAY_START * normals
         ends = positions + self.layout.proximity_range[:, None] * normals
+        entries = segment_box_entries(starts, ends, self.world.environment_boxes())  # the table first
+        fraction = entries[:, 0]
+        cast = np.flatnonzero(np.isfinite(entries[:, 1:]).any(axis=1))
+        body, hit_fraction = self.world.cast_rays(starts[cast], ends[cast])
+        fraction[cast] = np.where(body >= 0, hit_fraction, np.inf)
+        hit = np.isfinite(fraction)
         distance = np.full(self.layout.count, np.inf)
-        cast = np.flatnonzero(rays_meeting_boxes(starts, ends, self.world.environment_boxes()))
-        body, fraction = self.world.cast_rays(starts[cast], ends[cast])
-        hit = body >= 0
-        span = self.layout.proximity_range[cast] - RAY_START
-        distance[cast[hit]] = RAY_START + fraction[hit] * span[hit]
+        distance[hit] = RAY_START + fraction[hit] * (self.layout.proximity_range[hit] - RAY_START)
         return distance
 
     def force(self, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
