@@ -11,7 +11,8 @@ import pytest
 
 from imp_ros.core.planning.belief import Contact, ObjectBelief, skin_contact, unexplained_points
 from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, holding_off, limit_towards,
-                                          nearest_per_sector, project_onto_caps, pushing_force, repulsive_force)
+                                          nearest_per_sector, project_onto_caps, pushing_force, repulsive_force,
+                                          wall_bounds)
 from imp_ros.core.skin.taxel_stream import STATUS_VALID, TaxelReading
 from imp_ros.core.planning.local_target import Obstacles, free, free_local_target, roadmap
 from imp_ros.core.planning.planner import APPROACH, PERCEIVE, PlannerParams, ReactivePlanner
@@ -338,6 +339,33 @@ def test_a_fixed_object_within_the_clearance_is_not_pressed_when_an_unknown_neig
     alone = holding_off(np.array([3.0, 1.0]), np.array([[1.0, 0.0], [0.0, 1.0]]))
     np.testing.assert_allclose(alone, [0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(holding_off(np.array([-3.0, 1.0]), np.array([[1.0, 0.0]])), [-3.0, 1.0])
+
+
+def test_an_elastic_object_that_turns_blocking_under_the_tool_holds_it_instead_of_throwing_it_at_a_neighbour():
+    """Random layout 6: the tool pressed an elastic object with 17.6 N when it became blocking (a wall),
+    an unknown neighbour 3.5 mm behind the tool, nearly opposite. The spring's reaction tightened the
+    neighbour's cap (hold the tool against it) while the wall forbade any push into the elastic one:
+    their wedge's nearest point was far off, F* threw the tool sideways at 30 N, and it hit the
+    neighbour at 6.3 N. F* may now hold the tool against the reaction, no harder."""
+    tool = np.array([0.461, 0.142])
+    wall = np.array([0.017, -0.011]) / math.hypot(0.017, -0.011)  # tool → the contact on the elastic object
+    neighbour = np.array([0.3908, 0.185]) - tool
+    gap = np.linalg.norm(neighbour) - 0.0595 - P.tool_radius
+    neighbour /= np.linalg.norm(neighbour)
+    reaction = -17.6 * wall
+    drive = np.array([4.3, 6.8]) - 14.0 * wall  # the attraction to g* and the repulsion off the elastic object
+    limit = approach_speed_limit(gap, CRUISE, P.safe_speed, P.approach_deceleration, P.creep_gap)
+    force = limit_towards(drive, np.zeros(2), neighbour, limit, P.viscous_gain, P.max_damping, P.touch_force,
+                          reaction, wall)
+    cap = max(P.max_damping * limit, P.touch_force)
+    assert neighbour @ wall < -0.99 and 0.0 < gap < 0.004
+    assert np.linalg.norm(force + reaction) <= 10.0, f"F* = {force} throws the tool (698 N before the cap)"
+    assert (force + reaction) @ neighbour <= cap + 1e-9, "the net force towards the neighbour stays under its cap"
+    assert (force + reaction) @ wall <= 1e-9, "and never presses the blocking object"
+    np.testing.assert_allclose(wall_bounds(np.array([wall, -wall]), reaction), [17.6, 0.0])
+    np.testing.assert_allclose(wall_bounds(np.array([wall]), None), [0.0])
+    held = holding_off(np.array([20.0, 0.0]), np.array([[1.0, 0.0]]), np.array([-5.0, 3.0]))
+    np.testing.assert_allclose(held, [5.0, 0.0]), "holding off: F* holds the tool against 5 N off the wall"
 
 
 def test_an_inoperable_object_the_target_lies_in_is_not_pressed_either():

@@ -33,9 +33,10 @@ never on the line between them, so the field has no saddle there. Its force is a
 that pushes the tool away from o*, active within ``clearance`` of the outline (it keeps the tool
 off the object while g* leads it round): F = k_0 (clearance − gap) (x − o*) / |x − o*|. (The
 paper's U = ½ k_0 |o* − x|² has its minimum at o*; the repulsive reading is the one that keeps the
-robot away, as its text says.) Within the clearance the sum of the fields is, besides, never turned
-into the object (``holding_off``): the viscous fields' caps project the drive, and the projection
-must not trade the repulsion for a push into the inoperable object beside an unknown one.
+robot away, as its text says.) Within the clearance the sum of the fields and the skin's measured
+reaction is, besides, never turned into the object (``holding_off``, ``wall_bounds``): the viscous
+fields' caps project the drive, and the projection must not trade the repulsion for a push into the
+inoperable object beside an unknown one.
 """
 
 from __future__ import annotations
@@ -91,11 +92,11 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
       drove the tool into the neighbour beside it at 1.7 cm/s, damped by D_max alone. Where it pushes
       away from n_i the cap is not loosened: the contact may end (slip) at any tick;
     - ``walls`` (k, 2), unit, tool → each inoperable object within the clearance: the drive is projected
-      with F·w_j ≤ 0 besides the caps (``holding_off``). Without them, the cap towards an unknown or
-      operable neighbour took the repulsion's push off the fixed object away with the rest of the
-      drive along n_i, and what was left, the attraction along the cap's edge, pressed the tool back
-      into the fixed object it had probed: 1.3–2 N for a second, two more contacts, in a gap narrower
-      than the tool between a fixed and an unknown object (random layouts 2 and 12).
+      with F·w_j ≤ max(0, −F_ext·w_j) besides the caps (``holding_off``). Without them, the cap towards
+      an unknown or operable neighbour took the repulsion's push off the fixed object away with the
+      rest of the drive along n_i, and what was left, the attraction along the cap's edge, pressed the
+      tool back into the fixed object it had probed: 1.3–2 N for a second, two more contacts, in a gap
+      narrower than the tool between a fixed and an unknown object (random layouts 2 and 12).
 
     Across every n_i, unchanged: passing an object is free."""
     directions = np.asarray(directions, dtype=float).reshape(-1, 2)
@@ -112,7 +113,7 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     bounds = cuts - np.maximum(directions @ external, 0.0)
     walls = np.empty((0, 2)) if walls is None else np.asarray(walls, dtype=float).reshape(-1, 2)
     drive = project_onto_caps(force, np.concatenate([directions, walls]),
-                              np.concatenate([bounds, np.zeros(len(walls))]))
+                              np.concatenate([bounds, wall_bounds(walls, external)]))
     return drive - ((damping - viscous_gain) * (directions @ tool_velocity)) @ directions
 
 
@@ -139,13 +140,30 @@ def guard_probe(force: np.ndarray, tool_velocity: np.ndarray, directions: np.nda
     return capped - max_damping * (excess @ directions)
 
 
-def holding_off(force: np.ndarray, walls: np.ndarray) -> np.ndarray:
-    """``force`` [N] (2,) projected onto {F : F·w_j ≤ 0 for every wall} (``walls`` (k, 2) unit, tool →
-    each inoperable object within the clearance): F* never presses a known inoperable object. Where
-    the repulsion (eq. 27) outweighs the rest of the drive this is the drive itself; it cuts only
-    what the caps of ``limit_towards`` or a push would otherwise turn into the object."""
+def wall_bounds(walls: np.ndarray, external: np.ndarray | None) -> np.ndarray:
+    """The most F* may push towards each wall (``walls`` (k, 2) unit, tool → each inoperable object
+    within the clearance), max(0, −F_ext·w_j) [N] (k,): what ``external`` [N] (2,), the measured
+    reaction of the environment on the tool, pushes the tool away from it. So F* + F_ext never
+    pushes into a wall, and F* may hold the tool against an object pressing it off one. With a
+    bound of 0, a pushed elastic object that became blocking under the tool, its reaction pushing
+    the tool towards an unknown neighbour 4 mm away, gave the reaction's tightened cap towards the
+    neighbour (``limit_towards``) and the wall of the elastic one nearly opposite: their wedge's
+    nearest point was far off, and F* threw the tool sideways at 30 N, into the neighbour at
+    0.27 m/s (a first touch of 6.3 N; without the tightening, 35.6 N; random layout 6)."""
     walls = np.asarray(walls, dtype=float).reshape(-1, 2)
-    return project_onto_caps(np.asarray(force, dtype=float), walls, np.zeros(len(walls)))
+    if external is None:
+        return np.zeros(len(walls))
+    return np.maximum(-(walls @ np.asarray(external, dtype=float)), 0.0)
+
+
+def holding_off(force: np.ndarray, walls: np.ndarray, external: np.ndarray | None = None) -> np.ndarray:
+    """``force`` [N] (2,) projected onto {F : F·w_j ≤ b_j for every wall} (``walls`` (k, 2) unit, tool →
+    each inoperable object within the clearance; b_j of ``wall_bounds``, 0 without ``external`` [N]):
+    F* never presses a known inoperable object. Where the repulsion (eq. 27) outweighs the rest of
+    the drive this is the drive itself; it cuts only what the caps of ``limit_towards`` or a push
+    would otherwise turn into the object."""
+    walls = np.asarray(walls, dtype=float).reshape(-1, 2)
+    return project_onto_caps(np.asarray(force, dtype=float), walls, wall_bounds(walls, external))
 
 
 def project_onto_caps(force: np.ndarray, directions: np.ndarray, bounds: np.ndarray) -> np.ndarray:

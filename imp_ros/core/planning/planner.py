@@ -438,10 +438,10 @@ class ReactivePlanner:
             directions.append(sectors)
             limits.append(approach_speed_limit(sector_gaps, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
         directions = np.concatenate(directions)
+        reaction = np.zeros(2) if contact is None else -contact.force * contact.direction
         if len(directions):
-            reaction = np.zeros(2) if contact is None else -contact.force * contact.direction
             drive = limit_towards(drive, tool_velocity, directions, np.concatenate(limits), p.viscous_gain,
                                   p.max_damping, p.touch_force, reaction, walls)
         elif len(walls):
-            drive = holding_off(drive, walls)
+            drive = holding_off(drive, walls, reaction)
         return drive + viscous_force(tool_velocity, p.viscous_gain)
