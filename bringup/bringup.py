@@ -101,17 +101,22 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
         if node not in names:
             raise SystemExit(f"--param {extra!r}: node {node!r} is not in the graph {sorted(names)}")
         run.setdefault(node, {})[name] = value
-    run["fake_hardware"]["wait_for_subscribers"] = sum(s.joint_states for s in specs if s.name != "fake_hardware")
     if RECORDER in names:  # the bag has every topic from t = 0
         run["fake_hardware"]["wait_for_recorder"] = RECORDER
     for spec in specs:
         spec.overrides.update(run.get(spec.name, {}))
     by_name = {s.name: s for s in specs}
-    if "planner" in by_name:  # the frame period its ticks wait on: none without a bridge, else the fake hardware's
+    if "planner" in by_name:  # the frame period it ticks on: none without a bridge, else the fake hardware's
+        planner = by_name["planner"]
         if "driver_bridge" not in by_name:
-            by_name["planner"].overrides.setdefault("frame_period", 0.0)
+            planner.overrides.setdefault("frame_period", 0.0)
         elif "fake_hardware" in by_name:
-            by_name["planner"].overrides.setdefault("frame_period", skin_frame_period(by_name["fake_hardware"]))
+            planner.overrides.setdefault("frame_period", skin_frame_period(by_name["fake_hardware"]))
+        # in real time with a skin it ticks on the frames and takes no /joint_states
+        planner.joint_states = bool(args.fast) or float(param_value(planner, "frame_period", 0.0)) <= 0.0
+    if "fake_hardware" in by_name:
+        by_name["fake_hardware"].overrides.setdefault(
+            "wait_for_subscribers", sum(s.joint_states for s in specs if s.name != "fake_hardware"))
     if args.fast:
         lockstep_overrides(specs)
 

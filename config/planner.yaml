@@ -34,9 +34,8 @@ planner:
     probe_max_speed: 0.03       # m/s along its line; above it the probe is damped with max_damping
     assign_distance: 0.02       # m
     contact_timeout: 0.05       # s
-    frame_period: 0.005         # s, skin frames are sensed every 1 / skin_rate (0: no skin; the bringup sets it)
-    frame_wait: 0.004           # s, real time: a tick whose newest contacts are older than half a frame period waits
-                                # this long at most, robot and wall time alike, for the next ones (its own instant's)
+    frame_period: 0.005         # s, skin frames are sensed every 1 / skin_rate (0: no skin; the bringup sets it);
+                                # real time with a skin, the planner ticks on the frames, not on /joint_states
     # Lock-step (the bringup's --fast sets lockstep and the two periods; imp_ros/core/lockstep.py)
     lockstep: false             # each tick waits for the skin contacts and understanding outputs its sim time calls for
     lockstep_understanding_period: 0.1  # s, 1 / the understanding's publish_rate (0: no understanding node)

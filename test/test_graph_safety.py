@@ -75,7 +75,7 @@ def probe() -> Iterator[Probe]:
 def _start_moving_graph(graph: Graph, probe: Probe, lockstep: bool) -> None:
     graph.start(node_spec("fake_hardware", realtime=not lockstep))
     graph.start(node_spec("controller", lockstep=lockstep))
-    graph.start(node_spec("planner"))
+    graph.start(node_spec("planner", frame_period=0.0))  # no skin here: it ticks on the joint states
     wait_until(lambda: probe.last_force_stamp > 1.0 and bool(probe.speeds) and probe.speeds[-1][1] > 0.03, 60, probe.spin,
                "the tool to cruise under planner commands")
     graph.alive()

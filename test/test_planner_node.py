@@ -1,7 +1,8 @@
-"""The planner node in real time takes the skin frame of its tick's own instant (graph tests).
+"""The planner node in real time ticks on the skin frame of its tick's own instant (graph tests).
 
-A test node stands in for the fake hardware: joint states every 2 ms and, right after the state of
-each 5 ms instant, the skin contacts sensed at that instant, as the fake hardware sends them.
+A test node stands in for the fake hardware and the bridge: joint states every 2 ms and, right after
+the state of each 5 ms instant, the skin contacts sensed at that instant with the joint state that
+placed them, as the bridge publishes them.
 """
 
 from __future__ import annotations
@@ -32,13 +33,14 @@ JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_j
 Q_HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]  # rad, any pose: the test looks at stamps only
 
 
-def pressed(stamp: float) -> TaxelArray:
-    """One taxel pressed with 1 N, sensed at ``stamp`` [s]."""
+def pressed(stamp: float, joint_state: bool = True) -> TaxelArray:
+    """One taxel pressed with 1 N, sensed at ``stamp`` [s], with the arm's joint state then (or without)."""
     reading = TaxelReading(stamp=stamp, sequence=int(round(stamp / FRAME_PERIOD)), ids=np.array([7], np.uint32),
                            positions=np.array([[0.4, 0.1, 0.1]]), normals=np.array([[1.0, 0.0, 0.0]]),
                            proximity=np.array([0.0]), force=np.array([1.0]),
                            status=np.array([STATUS_VALID | STATUS_CONTACT], np.uint8),
-                           joint_positions=np.array(Q_HOME), joint_velocities=np.zeros(6))
+                           joint_positions=np.array(Q_HOME) if joint_state else None,
+                           joint_velocities=np.zeros(6) if joint_state else None)
     return to_msg(reading, JOINTS)
 
 
@@ -69,16 +71,18 @@ class Hardware:
         while time.monotonic() < deadline:
             rclpy.spin_once(self.node, timeout_sec=0.001)
 
-    def run(self, start: float, seconds: float, skip_frames: set[int] = frozenset()) -> None:
+    def run(self, start: float, seconds: float, skip_frames: set[int] = frozenset(),
+            no_joint_state: set[int] = frozenset()) -> None:
         """States from ``start`` [s] for ``seconds`` of robot time at about real time; the frame of each 5 ms
-        instant 1 ms after the first state at or past it (frames whose index is in ``skip_frames`` never come)."""
+        instant 1 ms after the first state at or past it (frames whose index is in ``skip_frames`` never come,
+        those in ``no_joint_state`` come without one)."""
         for k in range(int(round(seconds / STATE_PERIOD))):
             stamp = start + k * STATE_PERIOD
             self.publish_state(stamp)
             self.spin(0.001)
             frame = math.floor(stamp / FRAME_PERIOD + 1e-6)
             if stamp - frame * FRAME_PERIOD < STATE_PERIOD - 1e-9 and frame not in skip_frames:
-                self.contact_pub.publish(pressed(frame * FRAME_PERIOD))
+                self.contact_pub.publish(pressed(frame * FRAME_PERIOD, frame not in no_joint_state))
             self.spin(0.001)
 
 
@@ -88,15 +92,6 @@ class Hardware:
         state.header.stamp = to_time_msg(stamp)
         self.state_pub.publish(state)
 
-    def burst(self, start: float, states: int, frame_delay: float) -> None:
-        """``states`` states from ``start`` [s] at once, as a fake hardware behind the wall clock sends them,
-        then, ``frame_delay`` [s] of wall time later, the frame of ``start``."""
-        for k in range(states):
-            self.publish_state(start + k * STATE_PERIOD)
-        self.spin(frame_delay)
-        self.contact_pub.publish(pressed(start))
-        self.spin(0.001)
-
 
 @pytest.fixture
 def hardware() -> Iterator[Hardware]:
@@ -104,47 +99,41 @@ def hardware() -> Iterator[Hardware]:
         yield hardware
 
 
-def _ticks_after_start(graph: Graph, hardware: Hardware, **overrides: object) -> dict[float, float]:
+def _ticks_after_start(graph: Graph, hardware: Hardware, frame_period: float = FRAME_PERIOD,
+                       **run: set[int]) -> dict[float, float]:
     """Start the planner, warm it up until it ticks, then 0.4 s of states and frames: its ticks' contact stamps."""
-    graph.start(node_spec("planner", frame_period=FRAME_PERIOD, **overrides))
-    wait_until(lambda: hardware.state_pub.get_subscription_count() > 0
+    graph.start(node_spec("planner", frame_period=frame_period))
+    wait_until(lambda: hardware.contact_pub.get_subscription_count() > 0
                and hardware.node.count_publishers("/planner/intent") > 0, 30, hardware.spin, "the planner")
     starts = iter(np.arange(0.1, 1.9, 0.02))
     wait_until(lambda: hardware.run(next(starts), 0.02) or bool(hardware.intents), 30, None, "the planner's first tick")
     graph.alive()
     hardware.intents.clear()
-    hardware.run(2.0, 0.4, skip_frames={round(2.2 / FRAME_PERIOD)})
+    hardware.run(2.0, 0.4, **run)
     hardware.spin(0.2)
     return dict(hardware.intents)
 
 
-def test_a_real_time_tick_waits_for_the_frame_of_its_own_instant(graph: Graph, hardware: Hardware) -> None:
-    ticks = _ticks_after_start(graph, hardware)
+def test_a_real_time_tick_is_on_the_frame_of_its_own_instant_and_needs_no_joint_states(graph: Graph,
+                                                                                       hardware: Hardware) -> None:
+    ticks = _ticks_after_start(graph, hardware, skip_frames={round(2.2 / FRAME_PERIOD)},
+                               no_joint_state={round(2.3 / FRAME_PERIOD)})
+    assert hardware.state_pub.get_subscription_count() == 0, "the planner takes no /joint_states"
+    ticks = {t: contact for t, contact in ticks.items() if t >= 2.0}
+    assert all(math.isclose(contact, t, abs_tol=1e-9) for t, contact in ticks.items()), ticks
+    # the frame of 2.2 s never comes: the next one, 5 ms later, ticks in its place, and the next tick is on
+    # time; the frame of 2.3 s has no joint state to plan from: the next one ticks in its place too
+    late = {2.205, 2.305}
+    assert late <= set(ticks) and not {2.2, 2.3} & set(ticks), sorted(ticks)
+    on_time = sorted(set(ticks) - late)
+    assert on_time == [round(2.0 + 0.01 * k, 6) for k in range(40) if k not in (20, 30)], on_time
+    wait_until(lambda: int(hardware.diagnostics.get("bad_joint_states", 0)) >= 1, 5, hardware.spin,
+               "the planner's diagnostics to count the frame without a joint state")
+
+
+def test_without_a_skin_a_tick_is_on_the_joint_states_with_the_newest_frame(graph: Graph, hardware: Hardware) -> None:
+    ticks = _ticks_after_start(graph, hardware, frame_period=0.0)
     assert len(ticks) >= 30, ticks
-    own = [t for t, contact in ticks.items() if math.isclose(contact, t, abs_tol=1e-6)]
-    skipped = round(2.2, 6)
-    assert len(own) >= len(ticks) - 2, f"ticks on an older frame: {ticks}"
-    # the frame of 2.2 s never comes: its tick goes on frame_wait later with the frame 5 ms older
-    assert math.isclose(ticks[skipped], skipped - FRAME_PERIOD, abs_tol=1e-6), ticks[skipped]
-    # /diagnostics come once a second: the first one heard may be from before the skipped frame
-    wait_until(lambda: int(hardware.diagnostics.get("late_frames", 0)) >= 1, 5, hardware.spin,
-               "the planner's diagnostics to count the late frame")
-
-
-def test_a_tick_waits_for_its_frame_in_wall_time_too_when_the_states_come_in_a_burst(graph: Graph,
-                                                                                      hardware: Hardware) -> None:
-    """Catching up, the fake hardware sent 8 ms of states at once: the tick of the first waits for its frame,
-    1 ms of wall time later, rather than go on with the one 5 ms older at the state 4 ms on."""
-    _ticks_after_start(graph, hardware)
-    hardware.intents.clear()
-    hardware.burst(2.5, 5, 0.001)
-    hardware.run(2.51, 0.04)
-    hardware.spin(0.2)
-    assert math.isclose(hardware.intents[2.5], 2.5, abs_tol=1e-6), hardware.intents
-
-
-def test_without_the_wait_a_tick_takes_the_frame_before_its_instant(graph: Graph, hardware: Hardware) -> None:
-    ticks = _ticks_after_start(graph, hardware, frame_wait=0.0)
-    assert len(ticks) >= 30, ticks
+    assert all(math.isclose(t * 100, round(t * 100), abs_tol=1e-6) for t in ticks), "ticks on the 10 ms grid"
     older = [t for t, contact in ticks.items() if math.isclose(contact, t - FRAME_PERIOD, abs_tol=1e-6)]
     assert len(older) >= len(ticks) - 2, f"ticks not on the frame 5 ms older: {ticks}"

@@ -166,6 +166,28 @@ def test_a_couple_of_early_arrivals_per_bin_do_not_tilt_the_estimate():
     assert np.max(np.abs(naive_errors)) > 0.4e-3, "the rank-1 envelope follows the early points (why the rank)"
 
 
+@pytest.mark.parametrize("starved_at", [12.0, 25.0])
+def test_a_bin_of_arrivals_read_too_early_as_a_whole_does_not_tilt_the_estimate(starved_at: float):
+    """Under sim time in the graph: a bridge starved for a few ms handles its joint states late, and the
+    arrivals it estimates from them read 4 ms early for a whole bin or two. The hull went through them
+    (drift −160 and −760 ppm in real-time runs)."""
+    rng = np.random.default_rng(6)
+    drift, offset = -20e-6, -999.98
+    device = 1000.0 + np.arange(0.0, 30.0, 0.005)
+    sensed = device * (1.0 + drift) + offset
+    arrival = sensed + 0.3e-3 + rng.exponential(2e-4, device.size)
+    starved = (device > device[0] + starved_at) & (device < device[0] + starved_at + 0.6)
+    arrival[starved] -= 4e-3
+    robust, hull_only = ClockAlignment(transport_latency=0.3e-3), ClockAlignment(transport_latency=0.3e-3, early_bin=1.0)
+    for d, a in zip(device.tolist(), arrival.tolist()):
+        robust.update(d, a)
+        hull_only.update(d, a)
+    assert abs(robust.drift - drift) < 1e-6
+    errors = np.array([robust.to_ros(d) for d in device[-200:]]) - sensed[-200:]
+    assert np.max(np.abs(errors)) < 0.05e-3
+    assert abs(hull_only.drift - drift) > 100e-6, "the hull alone follows the early bins (why they are left out)"
+
+
 @pytest.mark.parametrize(
     "options, message",
     [
@@ -176,6 +198,7 @@ def test_a_couple_of_early_arrivals_per_bin_do_not_tilt_the_estimate():
         ({"min_span": 30.0, "window": 20.0}, "min_span <= window"),
         ({"bin_rank": 0}, "bin_rank"),
         ({"bin_rank": 2.0}, "bin_rank"),
+        ({"early_bin": 0.0}, "early_bin"),
     ],
 )
 def test_bad_estimator_parameters_are_refused(options: dict, message: str):

@@ -1,12 +1,20 @@
 """Reactive planner node: joint states, objects, contact models and skin contacts → F* (/planner/force)
 and Δv (/planner/delta_v) at 100 Hz, with the motion intent (/planner/intent).
 
-Ticks on the robot's clock: on the first /joint_states message at or past each multiple of the
-period, it plans from that state (tool position and velocity by forward kinematics) and stamps
-its outputs with that state's stamp. It needs no clock of its own (no /clock, use_sim_time false):
-robot time comes with the states, and /diagnostics are stamped with the latest one. Publishes the
-planned state x* (/planner/planned_pose, geometry_msgs/PoseStamped) and the progress through the
-targets (/planner/status, imp_msgs/PlannerStatus).
+Ticks on the robot's clock, at each multiple of the period, and stamps its outputs with the stamp
+of the state it planned from (tool position and velocity by forward kinematics). Real time with a
+skin (``frame_period`` > 0): on the first /skin/contacts frame sensed at or past each multiple (less
+half a frame period, the bridge's stamp error), from the joint state the bridge placed that
+frame's taxels with (``TaxelArray.joint_positions``, ``joint_velocities``): the tick always has the
+frame of its own instant, at once, and the planner does not subscribe to /joint_states. Its 500
+messages a second cost ~8 % of a core (docs/BENCHMARKS.md), and a tick on a state had to wait
+for that instant's frame, which comes after the state. A dead skin leaves the planner silent, and
+the controller's watchdog holds the arm. Without a skin, and in lock-step, on the first
+/joint_states message at or past each multiple. It needs no clock of its own (no /clock,
+use_sim_time false): robot time comes with the frames or the states, and /diagnostics are stamped
+with the latest one. Publishes the planned state x* (/planner/planned_pose,
+geometry_msgs/PoseStamped) and the progress through the targets (/planner/status,
+imp_msgs/PlannerStatus).
 
 The environment (core: ``planning.belief``): the newest /understanding/objects and
 /understanding/contact_models make the objects the planner knows; the newest /skin/contacts (the
@@ -30,15 +38,7 @@ has and the node logs what was missing (a dead input must not stop the run). The
 waits until its command and input topics are matched (DDS matches them after the nodes say they
 are ready: a first message lost to it would be waited for in vain).
 
-In real time the newest of each input is used, as it comes, with one wait (``frame_wait``): a tick
-whose newest /skin/contacts (not stale) were sensed more than half a ``frame_period`` before its
-state is held until the next ones come (the fake hardware sends the frame of an instant just after
-that instant's state, so the frame of the tick's own instant is on its way), ``frame_wait`` of robot
-time and of wall time at most (``_waited_enough``): the first state after both ticks it on what it
-has (``late_frames`` on /diagnostics counts those). The bridge takes ~1 ms (p99 ~3 ms) to turn a
-frame into contacts, so a wait of one state period (2 ms) is too short half the time. Without the
-wait each tick uses the frame a period older: the command that answers a contact comes ~3 ms later
-(docs/BENCHMARKS.md).
+In real time the newest of each input is used, as it comes.
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading
 from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
+from imp_ros.core.skin.taxel_stream import TaxelReading
 from imp_ros.core.scenario import load_scenario
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.history import STREAM_DEPTH
@@ -107,10 +108,8 @@ PARAMS = [
           0.001, 1.0),
     Param("lockstep", False, "lock-step: each tick waits for the skin contacts and understanding outputs its "
           "state's sim time calls for (set with the fake hardware's realtime false)"),
-    Param("frame_period", 0.005, "a skin frame is sensed every this long [s] (1 / the skin's rate; 0: no skin)",
-          0.0, 1.0),
-    Param("frame_wait", 0.004, "real time: a tick whose newest skin contacts are older than half a frame period "
-          "waits for the next ones, this much robot time and wall time at most [s] (0: no wait)", 0.0, 0.1),
+    Param("frame_period", 0.005, "a skin frame is sensed every this long [s] (1 / the skin's rate; 0: no skin); "
+          "real time with a skin: the ticks are on the frames", 0.0, 1.0),
     Param("lockstep_understanding_period", 0.1, "lock-step: the understanding publishes once per this much "
           "reading time [s] (1 / its publish_rate; 0: no understanding node)", 0.0, 10.0),
     Param("lockstep_understanding_lag", 0.01, "lock-step: a tick on the state t takes the understanding's "
@@ -163,7 +162,9 @@ class PlannerNode(Node):
         self.create_subscription(ContactModels, "/understanding/contact_models", self.on_models, 10)
         self.create_subscription(TaxelArray, "/skin/contacts", self.on_contacts, 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/joint_states", self.on_state, 10)
+        self.ticks_on_frames = not self.lockstep and p["frame_period"] > 0.0
+        if not self.ticks_on_frames:
+            self.create_subscription(JointState, "/joint_states", self.on_state, 10)
         self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.next_tick = 0.0
         self.ticks_per_status = max(1, int(round(p["rate"] / p["status_rate"])))
@@ -172,16 +173,14 @@ class PlannerNode(Node):
         self.tick_walls: deque[float] = deque(maxlen=2000)  # wall time [s] of the latest ticks
         self.bad_states = 0
         self.last_active = -1
-        self.last_state_stamp = -math.inf  # s, robot time of the newest joint state
+        self.last_state_stamp = -math.inf  # s, robot time of the newest joint state (or frame, ticks_on_frames)
         self.contact_stamp = 0.0  # s, sensing stamp of the contact of the latest skin_at (0: none)
-        self.late_frames = 0  # real-time ticks that went on without their frame (after frame_wait)
+        self.reading: tuple[TaxelArray | None, TaxelReading | None] = (None, None)  # self.contacts, converted
 
     def on_state(self, msg: JointState) -> None:
-        """Tick on the first state at or past the next period boundary (real time: a held tick first)."""
+        """Tick on the first state at or past the next period boundary (lock-step: once its inputs are in)."""
         stamp = to_seconds(msg.header.stamp)
         self.last_state_stamp = max(self.last_state_stamp, stamp)
-        if not self.lockstep and self.waiting is not None and self._waited_enough(stamp):
-            self._tick_held(late=True)  # its frame did not come in time (or the next tick is due)
         if stamp < self.next_tick - 1e-7:
             return
         n = self.robot.dof
@@ -190,16 +189,33 @@ class PlannerNode(Node):
             self.bad_states += 1
             return
         self.next_tick = (math.floor(stamp / self.period + 1e-6) + 1) * self.period
-        if self.lockstep and self.waiting is not None:  # a later tick's state: the controller stopped waiting
+        if not self.lockstep:
+            self.tick_on(msg, stamp, q, v)
+            return
+        if self.waiting is not None:  # a later tick's state: the controller stopped waiting
             self._tick_waiting("a later state came")
         self.waiting = (msg, stamp, q, v, time.monotonic())
-        if self.lockstep:
-            self._try_waiting()
-        elif not self._frame_due(stamp):
-            self._tick_held()
+        self._try_waiting()
 
-    def tick_on(self, msg: JointState, stamp: float, q: np.ndarray, v: np.ndarray) -> None:
-        """One tick on the state ``msg`` (stamp [s], q [rad], q̇ [rad/s]) with the inputs held now."""
+    def on_frame(self, msg: TaxelArray) -> None:
+        """Real time with a skin: tick on the first frame sensed at or past the next period boundary (less
+        half a frame period), from its joint state; a stale frame, or one without a joint state, ticks not."""
+        stamp = to_seconds(msg.header.stamp)
+        half_frame = self.p["frame_period"] / 2
+        if msg.stale or stamp < self.next_tick - half_frame:
+            return
+        self.last_state_stamp = max(self.last_state_stamp, stamp)
+        reading = self._reading()
+        q = None if reading is None else reading.joint_positions
+        v = None if reading is None else reading.joint_velocities
+        if q is None or v is None or not (np.isfinite(q).all() and np.isfinite(v).all()):
+            self.bad_states += 1
+            return
+        self.next_tick = (math.floor((stamp + half_frame) / self.period + 1e-6) + 1) * self.period
+        self.tick_on(msg, stamp, q, v)
+
+    def tick_on(self, msg: JointState | TaxelArray, stamp: float, q: np.ndarray, v: np.ndarray) -> None:
+        """One tick on the state of ``msg`` (stamp [s], q [rad], q̇ [rad/s]) with the inputs held now."""
         self.tick_walls.append(time.monotonic())
         with self.timer:
             position, velocity = self.robot.tool_motion(q, v)
@@ -239,44 +255,19 @@ class PlannerNode(Node):
         """The newest pressed taxels (lock-step: kept by frame index; stale ones ignored)."""
         if not self.lockstep:
             self.contacts = msg
-            if self.waiting is not None and not self._frame_due(self.waiting[1]):
-                self._tick_held()
+            if self.ticks_on_frames:
+                self.on_frame(msg)
             return
         if msg.stale or self.p["frame_period"] <= 0.0:
             return
         self.contact_log.add(frame_of(to_seconds(msg.header.stamp), self.p["frame_period"]), msg)
         self._try_waiting()
 
-    def _waited_enough(self, stamp: float) -> bool:
-        """Real time: whether the held tick goes on without its frame at a state of ``stamp`` [s]: the next
-        tick is due, or ``frame_wait`` has passed in robot time and in wall time alike. A fake hardware
-        behind the wall clock sends its states in a burst to catch up: 4 ms of robot time came in well
-        under a millisecond, before the bridge had the frame, and the tick went on with the one 5 ms older."""
-        _, held, _, _, since = self.waiting
-        wait = self.p["frame_wait"]
-        return stamp >= self.next_tick - 1e-7 or (stamp >= held + wait - 1e-7 and time.monotonic() - since >= wait)
-
-    def _frame_due(self, stamp: float) -> bool:
-        """Real time: whether a tick on the state of ``stamp`` [s] waits for a newer skin frame than it has."""
-        period = self.p["frame_period"]
-        if self.p["frame_wait"] <= 0.0 or period <= 0.0:
-            return False
-        # none yet, or stale: no frame is on its way (a graph without a skin must not wait at every tick)
-        return self.contacts is not None and not self.contacts.stale and \
-            stamp - to_seconds(self.contacts.header.stamp) > period / 2
-
-    def _tick_held(self, late: bool = False) -> None:
-        """Real time: tick the held state on the inputs held now (``late``: its frame did not come in time)."""
-        msg, stamp, q, v, _ = self.waiting
-        self.waiting = None
-        self.late_frames += late
-        self.tick_on(msg, stamp, q, v)
-
     # --- lock-step ------------------------------------------------------------------------------
     def _setup_lockstep(self) -> None:
         """The logs of the inputs by index and the timeout check (lock-step only), and the held tick."""
         self.lockstep = bool(self.p["lockstep"])
-        # the tick held for its inputs (lock-step) or its frame (real time, frame_wait): state, stamp, q, q̇,
+        # the tick held for its inputs (lock-step): state, stamp, q, q̇,
         # steady time since
         self.waiting: tuple[JointState, float, np.ndarray, np.ndarray, float] | None = None
         self.contact_log: InputLog[TaxelArray] = InputLog(16)
@@ -364,7 +355,7 @@ class PlannerNode(Node):
         /skin/contacts if sensed within ``contact_timeout`` before it (or after), else None and none.
         Keeps the contact's sensing stamp [s] in ``contact_stamp`` (0 for None), for the tick's /planner/intent."""
         self.contact_stamp = 0.0
-        reading = None if self.contacts is None else from_msg(self.contacts, self.robot.joint_names)
+        reading = self._reading()
         if reading is None or stamp - reading.stamp > self.p["contact_timeout"]:
             return None, np.empty((0, 2))
         contact = reading_contact(reading, self.objects, self.p["assign_distance"], self.p["contact_force"])
@@ -372,7 +363,14 @@ class PlannerNode(Node):
             self.contact_stamp = reading.stamp
         return contact, unexplained_points(reading, self.objects, self.table_height, self.p["assign_distance"])
 
-    def publish(self, out: PlannerOutput, state: JointState, height: float) -> None:
+    def _reading(self) -> TaxelReading | None:
+        """``self.contacts`` as a TaxelReading (``skin_messages.from_msg``), converted once."""
+        if self.reading[0] is not self.contacts:
+            self.reading = (self.contacts, None if self.contacts is None
+                            else from_msg(self.contacts, self.robot.joint_names))
+        return self.reading[1]
+
+    def publish(self, out: PlannerOutput, state: JointState | TaxelArray, height: float) -> None:
         """F*, Δv, x* and (periodically or on progress) the status, all stamped with the state's stamp."""
         stamp = state.header.stamp
         wrench = WrenchStamped()
@@ -410,9 +408,13 @@ class PlannerNode(Node):
     def publish_diagnostics(self) -> None:
         """Tick compute time and wall-clock period jitter on /diagnostics."""
         values: dict[str, object] = {"ticks": self.tick_count, "bad_joint_states": self.bad_states,
-                                     "active_target": self.planner.active_target, "late_frames": self.late_frames,
+                                     "active_target": self.planner.active_target,
                                      **self.timer.summary()}
         walls = np.fromiter(self.tick_walls, float)
+        if self.ticks_on_frames and not (walls.size and time.monotonic() - walls[-1] < 1.0):
+            self.get_logger().warning("no tick for a second: it ticks on the skin's frames (/skin/contacts) and "
+                                      "none came with a joint state (frame_period 0: on /joint_states)",
+                                      throttle_duration_sec=10.0)
         if walls.size > 2:
             jitter = np.abs(np.diff(walls) - self.period) * 1e3
             values.update(period_jitter_median_ms=round(float(np.median(jitter)), 4),

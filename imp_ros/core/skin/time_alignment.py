@@ -16,7 +16,13 @@ graph, one such point every few bins tilted a rank-1 envelope by 100 ppm. Its co
 order statistic of the latency jitter: ≈ 5/100 of the jitter's scale at 200 frames/s (50 µs for an
 exponential jitter of mean 1 ms). The fit is the lower convex hull of those ~window / bin_width points, and its edge under
 their mean device time, which is the line below every point with the least total gap to them
-(robust to bins of congested traffic, which only lie higher).
+(robust to bins of congested traffic, which only lie higher). A bin whose minimum lies more than
+``early_bin`` s below the Theil–Sen line of the window's minima (the median of their pairwise
+slopes) is left out of the hull: its arrivals were read too early as a whole. Under sim time the
+arrival is estimated from the newest joint state the receiver has handled, and a receiver starved
+for a few ms handles its states late, so a whole bin reads a few ms early; the hull went through
+such a bin and tilted the drift to −160 and −760 ppm in real-time runs on a loaded machine
+(frames stamped up to 8 ms early after 10 s). A bin that lies high costs nothing either way.
 
 Before the window spans ``min_span`` s (``ready`` false) the estimate is drift 0 and the least
 a − d seen since the (re)start. A device clock that goes backwards (a restart) or jumps forward by
@@ -28,6 +34,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
+
+import numpy as np
 
 
 class AlignmentError(ValueError):
@@ -55,6 +63,19 @@ def lower_envelope(xs: list[float], ys: list[float]) -> tuple[float, float]:
     return y0 - slope * x0, slope
 
 
+def consistent_minima(points: list[tuple[float, float]], early: float) -> tuple[list[float], list[float]]:
+    """xs, ys of the points (x ascending) without those more than ``early`` below the Theil–Sen line of
+    them all (slope: the median of the pairwise slopes; intercept: the median of y − slope·x). All
+    of them when fewer than two would be left."""
+    x, y = np.array(points).T
+    i, j = np.triu_indices(x.size, k=1)
+    slope = float(np.median((y[j] - y[i]) / (x[j] - x[i])))
+    keep = y - slope * x - float(np.median(y - slope * x)) >= -early
+    if keep.sum() < 2:
+        keep[:] = True
+    return x[keep].tolist(), y[keep].tolist()
+
+
 class ClockAlignment:
     """Online map from device time [s] to ROS time [s]: t = d (1 + drift) + offset.
 
@@ -70,10 +91,13 @@ class ClockAlignment:
         max_jump: float = 1.0,
         transport_latency: float = 0.0,
         bin_rank: int = 5,
+        early_bin: float = 1e-3,
     ) -> None:
         """window, bin_width, min_span, max_jump: s of device time; transport_latency L_0 ≥ 0 [s];
-        bin_rank ≥ 1: which least point of a bin stands for it."""
-        spans = (("window", window), ("bin_width", bin_width), ("min_span", min_span), ("max_jump", max_jump))
+        bin_rank ≥ 1: which least point of a bin stands for it; early_bin [s]: a bin minimum this far
+        below the rest is left out of the fit."""
+        spans = (("window", window), ("bin_width", bin_width), ("min_span", min_span), ("max_jump", max_jump),
+                 ("early_bin", early_bin))
         for name, value in spans:
             if not (math.isfinite(value) and value > 0.0):
                 raise AlignmentError(f"{name}: expected a finite time > 0 s, got {value!r}")
@@ -92,6 +116,7 @@ class ClockAlignment:
         self.max_jump = max_jump
         self.transport_latency = transport_latency
         self.bin_rank = bin_rank
+        self.early_bin = early_bin
         self.resets = 0
         self.ignored = 0
         self.reset()
@@ -144,8 +169,8 @@ class ClockAlignment:
             self._bins.popleft()
         self._ready = len(self._bins) >= 2 and self._bins[-1][0] - self._bins[0][0] >= self.min_span
         if self._ready:
-            xs, ys = zip(*self._bins)
-            self._line = lower_envelope(list(xs), list(ys))
+            xs, ys = consistent_minima(list(self._bins), self.early_bin)
+            self._line = lower_envelope(xs, ys)
 
     @property
     def ready(self) -> bool:
