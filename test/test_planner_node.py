@@ -137,3 +137,15 @@ def test_without_a_skin_a_tick_is_on_the_joint_states_with_the_newest_frame(grap
     assert all(math.isclose(t * 100, round(t * 100), abs_tol=1e-6) for t in ticks), "ticks on the 10 ms grid"
     older = [t for t, contact in ticks.items() if math.isclose(contact, t - FRAME_PERIOD, abs_tol=1e-6)]
     assert len(older) >= len(ticks) - 2, f"ticks not on the frame 5 ms older: {ticks}"
+
+
+def test_with_a_skin_and_no_frames_the_planner_is_silent_and_says_why(graph: Graph, hardware: Hardware) -> None:
+    planner = graph.start(node_spec("planner", frame_period=FRAME_PERIOD))
+    wait_until(lambda: hardware.contact_pub.get_subscription_count() > 0, 30, hardware.spin, "the planner")
+    for k in range(1500):  # 3 s of states, no frame
+        hardware.publish_state(0.1 + k * STATE_PERIOD)
+        hardware.spin(0.002)
+    assert not hardware.intents, "a tick without its frame"
+    wait_until(lambda: any("no tick for a second" in line for line in planner.tail()), 5, hardware.spin,
+               "the planner's warning")
+    graph.alive()

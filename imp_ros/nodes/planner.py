@@ -7,7 +7,7 @@ skin (``frame_period`` > 0): on the first /skin/contacts frame sensed at or past
 half a frame period, the bridge's stamp error), from the joint state the bridge placed that
 frame's taxels with (``TaxelArray.joint_positions``, ``joint_velocities``): the tick always has the
 frame of its own instant, at once, and the planner does not subscribe to /joint_states. Its 500
-messages a second cost ~8 % of a core (docs/BENCHMARKS.md), and a tick on a state had to wait
+messages a second cost 6–7 % of a core (docs/BENCHMARKS.md), and a tick on a state had to wait
 for that instant's frame, which comes after the state. A dead skin leaves the planner silent, and
 the controller's watchdog holds the arm. Without a skin, and in lock-step, on the first
 /joint_states message at or past each multiple. It needs no clock of its own (no /clock,
@@ -62,8 +62,8 @@ from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading
 from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
-from imp_ros.core.skin.taxel_stream import TaxelReading
 from imp_ros.core.scenario import load_scenario
+from imp_ros.core.skin.taxel_stream import TaxelReading
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
