@@ -85,7 +85,6 @@ class Hardware:
                 self.contact_pub.publish(pressed(frame * FRAME_PERIOD, frame not in no_joint_state))
             self.spin(0.001)
 
-
     def publish_state(self, stamp: float) -> None:
         """The arm at home, at rest, stamped ``stamp`` [s]."""
         state = JointState(name=list(JOINTS), position=Q_HOME, velocity=[0.0] * 6)

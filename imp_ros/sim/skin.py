@@ -96,8 +96,9 @@ class SimulatedSkin:
         self.unsensed_contacts = 0  # contact points on links without taxels
         links = sorted(set(layout.links))
         self._pybullet_links = [world.link_indices[name] for name in links]
-        self._taxels_of = {world.link_indices[name]: np.flatnonzero(np.array(layout.links) == name) for name in links}
         self._link_slot = np.array([links.index(name) for name in layout.links])  # taxel → its link's row
+        self._taxels_of = {link: np.flatnonzero(self._link_slot == slot)
+                           for slot, link in enumerate(self._pybullet_links)}
 
     def world_taxels(self) -> tuple[np.ndarray, np.ndarray]:
         """Taxel positions [m] and unit normals (N, 3) in the world frame, from PyBullet's link frames."""
