@@ -86,7 +86,7 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
         "fake_hardware": {"scenario": scenario.source, "realtime": not args.fast, "gui": args.gui,
                           "skin_port": skin_port},
         "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast},
-        "planner": {"scenario": scenario.source},
+        "planner": {"scenario": scenario.source, "mode": args.mode},
         "understanding": {"table_height": scenario.table.height},
         # the fake hardware sends each frame with its instant's state: no least latency
         "driver_bridge": {"transport_latency": 0.0, "udp_port": skin_port},

@@ -9,7 +9,9 @@ planner:
     viscous_gain: 200.0         # N·s/m, k_d  (cruise speed k_g r_p / k_d = 0.04 m/s)
     max_force: 30.0             # N
     virtual_mass: 4.0           # kg, m_a for Δv = F* T / m_a
-    status_rate: 10.0           # Hz, /planner/status
+    mode: impedance             # the controller's: impedance → F* on /planner/force, admittance → Δv on
+                                # /planner/delta_v; only that one is published (the bringup sets both)
+    status_rate: 10.0           # Hz, /planner/status and /planner/planned_pose (x* of every tick: /planner/intent)
     # Contact fields and intents (paper III-B, III-C; imp_ros/core/planning/). SI units.
     safe_speed: 0.001           # m/s, V_safe onto an unknown object
     approach_deceleration: 0.05 # m/s², slowing towards an unknown object

@@ -67,6 +67,19 @@ def test_default_scenario_reaches_every_target_and_records_a_readable_bag(tmp_pa
 
 
 @pytest.mark.graph
+def test_admittance_mode_runs_on_the_planners_delta_v_alone(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    result = subprocess.run([*BRINGUP, "--scenario", "movable_on_line", "--mode", "admittance", "--record", str(run),
+                             "--fast", "--no-plot", "--timeout", "120"], capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["outcome"] == "reached" and summary["mode"] == "admittance"
+    counts = topic_counts(run / "bag")
+    assert counts.get("/planner/delta_v", 0) > 100 and "/planner/force" not in counts, counts
+    assert counts["/planner/planned_pose"] == pytest.approx(counts["/planner/delta_v"] / 10, abs=2), counts
+
+
+@pytest.mark.graph
 def test_bad_scenario_file_gets_a_clear_error_and_starts_nothing(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("objects:\n  - {name: c1, x: 1.5, y: 0.0, kind: movable}\ntargets: [[0.6, 0.1]]\n")

@@ -16,6 +16,7 @@ import pytest
 import rclpy
 from conftest import Graph, node_spec, ros_participant, wait_until
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from imp_msgs.msg import MotionIntent, TaxelArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -52,12 +53,26 @@ class Hardware:
         self.state_pub = self.node.create_publisher(JointState, "/joint_states", 100)
         self.contact_pub = self.node.create_publisher(TaxelArray, "/skin/contacts", 100)
         self.intents: dict[float, float] = {}  # tick stamp → contact stamp [s]
+        self.forces: dict[float, np.ndarray] = {}  # tick stamp → F* [N] of its intent
+        self.outputs: dict[str, dict[float, np.ndarray]] = {"force": {}, "delta_v": {}, "planned_pose": {}}
         self.diagnostics: dict[str, str] = {}
         self.node.create_subscription(MotionIntent, "/planner/intent", self._on_intent, 100)
+        for topic, kind, vector in (("force", WrenchStamped, lambda m: m.wrench.force),
+                                    ("delta_v", TwistStamped, lambda m: m.twist.linear),
+                                    ("planned_pose", PoseStamped, lambda m: m.pose.position)):
+            self.node.create_subscription(kind, f"/planner/{topic}", self._keeper(self.outputs[topic], vector), 100)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
 
     def _on_intent(self, msg: MotionIntent) -> None:
         self.intents[round(to_seconds(msg.header.stamp), 6)] = round(to_seconds(msg.contact_stamp), 6)
+        self.forces[round(to_seconds(msg.header.stamp), 6)] = np.array(msg.force)
+
+    @staticmethod
+    def _keeper(kept: dict[float, np.ndarray], vector):
+        def keep(msg) -> None:
+            v = vector(msg)
+            kept[round(to_seconds(msg.header.stamp), 6)] = np.array([v.x, v.y])
+        return keep
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -98,16 +113,18 @@ def hardware() -> Iterator[Hardware]:
         yield hardware
 
 
-def _ticks_after_start(graph: Graph, hardware: Hardware, frame_period: float = FRAME_PERIOD,
+def _ticks_after_start(graph: Graph, hardware: Hardware, frame_period: float = FRAME_PERIOD, mode: str = "impedance",
                        **run: set[int]) -> dict[float, float]:
     """Start the planner, warm it up until it ticks, then 0.4 s of states and frames: its ticks' contact stamps."""
-    graph.start(node_spec("planner", frame_period=frame_period))
+    graph.start(node_spec("planner", frame_period=frame_period, mode=mode))
     wait_until(lambda: hardware.contact_pub.get_subscription_count() > 0
                and hardware.node.count_publishers("/planner/intent") > 0, 30, hardware.spin, "the planner")
     starts = iter(np.arange(0.1, 1.9, 0.02))
     wait_until(lambda: hardware.run(next(starts), 0.02) or bool(hardware.intents), 30, None, "the planner's first tick")
     graph.alive()
     hardware.intents.clear()
+    for kept in hardware.outputs.values():
+        kept.clear()
     hardware.run(2.0, 0.4, **run)
     hardware.spin(0.2)
     return dict(hardware.intents)
@@ -148,3 +165,21 @@ def test_with_a_skin_and_no_frames_the_planner_is_silent_and_says_why(graph: Gra
     wait_until(lambda: any("no tick for a second" in line for line in planner.tail()), 5, hardware.spin,
                "the planner's warning")
     graph.alive()
+
+
+@pytest.mark.parametrize("mode, command", [("impedance", "force"), ("admittance", "delta_v")])
+def test_the_planner_publishes_the_command_of_the_controllers_mode_only_and_x_star_at_the_status_rate(
+        graph: Graph, hardware: Hardware, mode: str, command: str) -> None:
+    ticks = _ticks_after_start(graph, hardware, mode=mode)
+    other = "delta_v" if command == "force" else "force"
+    assert hardware.node.count_publishers(f"/planner/{other}") == 0 and not hardware.outputs[other]
+    sent = hardware.outputs[command]
+    assert len(ticks) >= 35 and set(sent) == set(ticks), (sorted(sent), sorted(ticks))
+    # Δv = F* T / m_a (config/planner.yaml: T = 10 ms, m_a = 4 kg); F* is the intent's
+    scale = 1.0 if command == "force" else 0.01 / 4.0
+    assert max(np.linalg.norm(f) for f in hardware.forces.values()) > 0.1, "F* pulls to the target"
+    for stamp, value in sent.items():
+        np.testing.assert_allclose(value, hardware.forces[stamp][:2] * scale, rtol=1e-9, atol=1e-12)
+    poses = sorted(hardware.outputs["planned_pose"])
+    assert 3 <= len(poses) <= 5 and set(poses) <= set(ticks), poses  # one tick in ten, at status_rate 10 Hz
+    assert np.diff(poses) == pytest.approx(0.1, abs=1e-6), poses

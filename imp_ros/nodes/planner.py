@@ -1,5 +1,10 @@
 """Reactive planner node: joint states, objects, contact models and skin contacts → F* (/planner/force)
-and Δv (/planner/delta_v) at 100 Hz, with the motion intent (/planner/intent).
+or Δv (/planner/delta_v) at 100 Hz, with the motion intent (/planner/intent).
+
+Only the command the controller's ``mode`` takes is published: F* for impedance, Δv = F* T / m_a for
+admittance (the bringup sets both nodes' mode). Every tick's F* and x* are on /planner/intent as
+well, so the bag has the decision either way; x* also goes on /planner/planned_pose for RViz, at
+``status_rate``.
 
 Ticks on the robot's clock, at each multiple of the period, and stamps its outputs with the stamp
 of the state it planned from (tool position and velocity by forward kinematics). Real time with a
@@ -14,7 +19,7 @@ the controller's watchdog holds the arm. Without a skin, and in lock-step, on th
 use_sim_time false): robot time comes with the frames or the states, and /diagnostics are stamped
 with the latest one. Publishes the planned state x* (/planner/planned_pose,
 geometry_msgs/PoseStamped) and the progress through the targets (/planner/status,
-imp_msgs/PlannerStatus).
+imp_msgs/PlannerStatus), both at ``status_rate`` (the status also on progress).
 
 The environment (core: ``planning.belief``): the newest /understanding/objects and
 /understanding/contact_models make the objects the planner knows; the newest /skin/contacts (the
@@ -54,8 +59,10 @@ from imp_msgs.msg import ContactModels, MotionIntent, ObjectList, PlannerStatus,
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 from imp_ros import paths
+from imp_ros.core.control.controller import CONTROL_MODES
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.lockstep import InputLog, frame_of, frames_due, period_due, period_of
 from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading_contact, unexplained_points
@@ -79,7 +86,9 @@ PARAMS = [
     Param("viscous_gain", 200.0, "k_d of the viscous field [N·s/m]", 0.0, 10000.0),
     Param("max_force", 30.0, "bound on |F*| [N]", 0.0, 200.0),
     Param("virtual_mass", 4.0, "virtual mass m_a turning F* into Δv [kg]", 0.01, 1000.0),
-    Param("status_rate", 10.0, "rate of /planner/status [Hz]", 0.1, 1000.0),
+    Param("mode", "impedance", "the controller's mode: impedance takes F* (/planner/force), admittance Δv "
+          "(/planner/delta_v); only that one is published", choices=CONTROL_MODES),
+    Param("status_rate", 10.0, "rate of /planner/status and /planner/planned_pose [Hz]", 0.1, 1000.0),
     Param("safe_speed", 0.001, "V_safe, the creep onto an unknown object [m/s]", 0.0001, 0.1),
     Param("approach_deceleration", 0.05, "deceleration towards an unknown object [m/s²]", 0.001, 10.0),
     Param("creep_gap", 0.003, "last stretch to an unknown object at the creep [m]", 0.0, 0.05),
@@ -153,8 +162,8 @@ class PlannerNode(Node):
         self.models: dict[int, tuple[str, float, tuple[float, float, float]]] = {}
         self.objects: list[ObjectBelief] = []
         self.contacts: TaxelArray | None = None
-        self.force_pub = self.create_publisher(WrenchStamped, "/planner/force", STREAM_DEPTH)
-        self.delta_v_pub = self.create_publisher(TwistStamped, "/planner/delta_v", STREAM_DEPTH)
+        self.command_pub = (self.create_publisher(WrenchStamped, "/planner/force", STREAM_DEPTH) if p["mode"] == "impedance"
+                            else self.create_publisher(TwistStamped, "/planner/delta_v", STREAM_DEPTH))
         self.pose_pub = self.create_publisher(PoseStamped, "/planner/planned_pose", STREAM_DEPTH)
         self.status_pub = self.create_publisher(PlannerStatus, "/planner/status", STREAM_DEPTH)
         self.intent_pub = self.create_publisher(MotionIntent, "/planner/intent", STREAM_DEPTH)
@@ -312,8 +321,7 @@ class PlannerNode(Node):
             needed = (["/skin/contacts"] if self.p["frame_period"] > 0.0 else []) + \
                 (["/understanding/objects", "/understanding/contact_models"]
                  if self.p["lockstep_understanding_period"] > 0.0 else [])
-            commands = self.force_pub.get_subscription_count() + self.delta_v_pub.get_subscription_count()
-            if commands < 1 or any(inputs.get(topic, 0) < 1 for topic in needed):
+            if self.command_pub.get_subscription_count() < 1 or any(inputs.get(topic, 0) < 1 for topic in needed):
                 return False
             self.matched_since = time.monotonic()
         self.matched = time.monotonic() - self.matched_since >= LOCKSTEP_SETTLE
@@ -371,23 +379,16 @@ class PlannerNode(Node):
         return self.reading[1]
 
     def publish(self, out: PlannerOutput, state: JointState | TaxelArray, height: float) -> None:
-        """F*, Δv, x* and (periodically or on progress) the status, all stamped with the state's stamp."""
-        stamp = state.header.stamp
-        wrench = WrenchStamped()
-        wrench.header.stamp, wrench.header.frame_id = stamp, "world"
-        wrench.wrench.force.x, wrench.wrench.force.y = float(out.force[0]), float(out.force[1])
-        self.force_pub.publish(wrench)
-        twist = TwistStamped()
-        twist.header = wrench.header
-        twist.twist.linear.x, twist.twist.linear.y = float(out.delta_v[0]), float(out.delta_v[1])
-        self.delta_v_pub.publish(twist)
-        pose = PoseStamped()
-        pose.header = wrench.header
-        pose.pose.position.x, pose.pose.position.y = float(out.planned_position[0]), float(out.planned_position[1])
-        pose.pose.position.z = float(height)
-        pose.pose.orientation.x = 1.0  # tool pointing down: 180° about x
-        pose.pose.orientation.w = 0.0
-        self.pose_pub.publish(pose)
+        """The controller's command (F* or Δv) and the intent each tick; x* and (also on progress) the
+        status at ``status_rate``; all stamped with the state's stamp."""
+        header = Header(stamp=state.header.stamp, frame_id="world")
+        if self.p["mode"] == "impedance":
+            command = WrenchStamped(header=header)
+            command.wrench.force.x, command.wrench.force.y = float(out.force[0]), float(out.force[1])
+        else:
+            command = TwistStamped(header=header)
+            command.twist.linear.x, command.twist.linear.y = float(out.delta_v[0]), float(out.delta_v[1])
+        self.command_pub.publish(command)
         intent = MotionIntent(intent=MotionIntent.PERCEIVE if out.intent == PERCEIVE else MotionIntent.APPROACH,
                               object_id=out.object_id, object_class=out.object_class,
                               confidence=float(out.confidence), contact_force=float(out.contact_force),
@@ -395,12 +396,20 @@ class PlannerNode(Node):
                               local_target=[float(v) for v in (out.local_target if out.local_target is not None
                                                                else out.planned_position)],
                               force=[float(v) for v in out.force], contact_stamp=to_time_msg(self.contact_stamp))
-        intent.header = wrench.header
+        intent.header = header
         self.intent_pub.publish(intent)
-        if self.tick_count % self.ticks_per_status == 0 or out.active_target != self.last_active:
+        periodic = self.tick_count % self.ticks_per_status == 0
+        if periodic:
+            pose = PoseStamped(header=header)
+            pose.pose.position.x, pose.pose.position.y = float(out.planned_position[0]), float(out.planned_position[1])
+            pose.pose.position.z = float(height)
+            pose.pose.orientation.x = 1.0  # tool pointing down: 180° about x
+            pose.pose.orientation.w = 0.0
+            self.pose_pub.publish(pose)
+        if periodic or out.active_target != self.last_active:
             status = PlannerStatus(active_target=out.active_target, target_count=len(out.reached_times),
                                    reached_time=list(out.reached_times))
-            status.header = wrench.header
+            status.header = header
             self.status_pub.publish(status)
             self.last_active = out.active_target
         self.tick_count += 1
