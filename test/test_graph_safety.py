@@ -141,8 +141,9 @@ def test_recorder_killed_midway_leaves_a_readable_bag(graph: Graph, probe: Probe
     assert lost <= sim_per_wall * 1.0 + 0.3, f"lost {lost:.2f} s of sim time ({sim_per_wall:.2f} sim s per wall s)"
 
 
-def test_a_recorder_starved_for_a_second_and_a_half_loses_no_joint_state(graph: Graph, probe: Probe, tmp_path: Path) -> None:
-    """The publishers keep ``history.STREAM_DEPTH`` messages: a stopped recorder gets them all when it goes on."""
+def test_a_recorder_starved_for_five_seconds_loses_no_joint_state(graph: Graph, probe: Probe, tmp_path: Path) -> None:
+    """The publishers keep ``history.STREAM_DEPTH`` messages: a stopped recorder gets them all when it goes on
+    (one lagged 4.5 s in a loaded real-time run)."""
     bag = tmp_path / "bag"
     graph.start(node_spec("fake_hardware"))
     recorder = graph.start(node_spec("recorder", output=str(bag), use_sim_time=True))
@@ -152,14 +153,14 @@ def test_a_recorder_starved_for_a_second_and_a_half_loses_no_joint_state(graph: 
     wait_until(lambda: probe.sim_time > max(recording, 0.0) + 1.0, 30, probe.spin, "1 s of joint states")
     recorder.popen.send_signal(signal.SIGSTOP)
     stopped_at = probe.sim_time
-    probe.spin(1.5)
+    probe.spin(5.0)
     recorder.popen.send_signal(signal.SIGCONT)
-    probe.spin(1.5)
+    probe.spin(2.0)
     graph.alive()
     recorder.popen.send_signal(signal.SIGINT)
     assert recorder.popen.wait(10) == 0
     stamps, _, _, _ = joint_states_arrays(bag)
-    assert stamps[0] < stopped_at - 0.5 and stamps[-1] > stopped_at + 2.0, (stamps[0], stopped_at, stamps[-1])
+    assert stamps[0] < stopped_at - 0.5 and stamps[-1] > stopped_at + 6.0, (stamps[0], stopped_at, stamps[-1])
     gaps = np.diff(np.unique(stamps))
     worst = int(np.argmax(gaps))
     assert gaps[worst] < 0.003, f"{gaps[worst] * 1e3:.0f} ms of joint states missing after {stamps[worst]:.3f} s"

@@ -27,12 +27,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from imp_ros.bag.writer import BagWriteError, RunBagWriter
+from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.runner import ROS_INTERNAL_TOPICS, init_ros, spin_until_shutdown, start_executor
 
 NODE_NAME = 'recorder'
 DISCOVERY_PERIOD = 0.5  # s, steady clock
 DIAGNOSTICS_PERIOD = 1.0  # s, steady clock
-QUEUE_DEPTH = 1000  # messages kept per subscription: 2 s of joint states if the recorder falls behind
+QUEUE_DEPTH = STREAM_DEPTH  # messages kept per subscription: 10 s of joint states if the recorder falls behind
 
 
 class RecorderConfigError(ValueError):
