@@ -26,6 +26,8 @@ planner:
     release_time: 0.5           # s, a probe ends when the contact has been lost this long
     push_stall_time: 3.0        # s, a push that gains less than 5 mm in this long is blocked: gone round
     squeeze_force: 3.0          # N, a blocked elastic object is gone round pressed with about this much
+    reaction_hold: 0.05         # s, the contact's measured reaction is held at its peak this long (the
+                                # skin's force dips for a frame as the contact moves between taxels)
     probe_mean_force: 4.0       # N, F₀ (F₀ + F₁ = F_safe)
     probe_force_amplitude: 3.0  # N, F₁ < F₀
     probe_frequency: 0.5        # Hz

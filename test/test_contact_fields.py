@@ -566,3 +566,29 @@ def test_an_unknown_object_beside_the_way_is_passed_not_pressed_and_one_in_the_w
     ahead = ObjectBelief(1, np.array([0.5, 0.061]), 0.04, "unknown")  # 1 mm gap, straight ahead
     out = ReactivePlanner(P, np.array([[0.5, 0.3]]), 0.005).tick(tool, np.zeros(2), 0.0, [ahead])
     assert out.force @ up == pytest.approx(P.touch_force, abs=0.05), "in the way: touched"
+
+
+def test_a_dip_of_the_skins_force_does_not_loosen_the_cap_towards_a_neighbour_and_a_lost_contact_forgets():
+    """Random layout 46: pushing an elastic object with 5 N, the skin's force dipped to 2.9 N for a frame
+    every third tick; the cap towards the unknown neighbour beside it loosened with each dip and F*
+    pressed the tool onto it at 4.7 N. The reaction is held at its peak for ``reaction_hold``, while
+    the contact lasts."""
+    tool, up = np.array([0.5, 0.0]), np.array([0.0, 1.0])
+    turned = np.array([0.82, -0.57]) / np.linalg.norm([0.82, -0.57])  # the pushed object, down and ahead
+    pushed = ObjectBelief(1, tool + 0.06 * turned, 0.04, "elastic", 0.9, 600.0, 5.0, 0.0)
+    neighbour = ObjectBelief(2, np.array([0.5, 0.061]), 0.04, "unknown")  # gap 1 mm, straight up
+    objects = [pushed, neighbour]
+
+    def press(planner: ReactivePlanner, time: float, force: float) -> float:
+        contact = Contact(tool + 0.02 * turned, turned, force, object_id=1)
+        return float(planner.tick(tool, np.zeros(2), time, objects, contact).force @ up)
+
+    held = ReactivePlanner(P, np.array([[0.8, 0.2]]), 0.005)
+    press(held, 0.0, 5.0)
+    dip = press(held, 0.01, 2.9)
+    assert dip <= P.touch_force - float((-5.0 * turned) @ up) + 1e-6, "held at the 5 N reaction's push"
+    fresh = press(ReactivePlanner(P, np.array([[0.8, 0.2]]), 0.005), 0.01, 2.9)
+    assert fresh > dip + 1.0, "a 2.9 N reaction of its own allows more"
+    assert press(held, 0.01 + P.reaction_hold + 0.01, 2.9) == pytest.approx(fresh, abs=1e-6), "the peak forgotten"
+    held.tick(tool, np.zeros(2), 0.2, objects, None)  # the contact lost: forgotten at once
+    assert press(held, 0.21, 2.9) == pytest.approx(fresh, abs=1e-6)

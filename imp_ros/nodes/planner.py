@@ -103,6 +103,8 @@ PARAMS = [
     Param("push_stall_time", 3.0, "a push that gains less than 5 mm in this long is blocked: gone round [s]",
           0.1, 60.0),
     Param("squeeze_force", 3.0, "a blocked elastic object is gone round pressed with about this much [N]", 0.0, 15.0),
+    Param("reaction_hold", 0.05, "the contact's measured reaction is held at its peak this long [s] (the skin's "
+          "force dips for a frame as the contact moves between taxels)", 0.0, 1.0),
     Param("probe_mean_force", 4.0, "F₀ of the probing force [N]", 0.0, 30.0),
     Param("probe_force_amplitude", 3.0, "F₁ of the probing force [N], below F₀", 0.0, 30.0),
     Param("probe_frequency", 0.5, "f of the probing force [Hz]", 0.01, 10.0),
@@ -151,7 +153,8 @@ class PlannerNode(Node):
                           p["virtual_mass"], self.period, config.tool.radius, p["safe_speed"],
                           p["approach_deceleration"], p["creep_gap"], p["max_damping"], p["touch_force"],
                           p["clearance"], p["repulsion_gain"], p["push_force"], p["push_speed"], p["contact_force"],
-                          p["release_time"], probing, p["push_stall_time"], p["squeeze_force"]),
+                          p["release_time"], probing, p["push_stall_time"], p["squeeze_force"],
+                          p["reaction_hold"]),
             np.array(scenario.targets),
             scenario.target_tolerance,
         )

@@ -59,6 +59,7 @@ planner keeps attracting the tool to it.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -106,6 +107,7 @@ class PlannerParams:
     probing: ProbingParams = field(default_factory=ProbingParams)
     push_stall_time: float = 3.0  # s, a push that gains less than PUSH_PROGRESS in this long is blocked
     squeeze_force: float = 3.0  # N, a blocking elastic object is gone round pressed with about this much
+    reaction_hold: float = 0.05  # s, the contact's measured reaction is held at its peak this long (``_reaction``)
 
 
 @dataclass(frozen=True)
@@ -202,6 +204,7 @@ class ReactivePlanner:
         self._previous_target: np.ndarray | None = None
         self._ways: tuple[np.ndarray, Roadmap] | None = None  # the roadmap to the goal and its key (``_roadmap``)
         self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
+        self._reactions: deque[tuple[float, np.ndarray]] = deque()  # (time [s], F_ext [N]) of the contact
 
     def _advance(self, tool: np.ndarray, time: float) -> None:
         while self.active_target < len(self.targets) and in_target_domain(
@@ -240,7 +243,7 @@ class ReactivePlanner:
             force = guard_probe(force, tool_velocity, units, approach_speed_limit(
                 gaps_near, cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius), creep,
                 p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force,
-                None if contact is None else -contact.force * contact.direction)
+                self._reaction(time, contact))
             intent = PERCEIVE
         else:
             force = self._approach_force(tool, tool_velocity, time, goal, local, objects, discs, gaps, clearances,
@@ -260,6 +263,23 @@ class ReactivePlanner:
             confidence=math.nan if touched is None else touched.confidence,
             contact_force=0.0 if contact is None else contact.force,
         )
+
+    def _reaction(self, time: float, contact: Contact | None) -> np.ndarray | None:
+        """F_ext [N] (2,), the environment's measured push on the tool, as the caps and walls take it:
+        of the strongest contact of the last ``reaction_hold`` s while the contact lasts (None without
+        one; a lost contact forgets it). The skin's force dips by up to 40 % for a frame as the contact
+        moves between taxels; taken as it came, a dip loosened the cap towards an unknown neighbour
+        for a tick, and F*, pushing an elastic object with 5 N, pressed the tool onto the fixed
+        object beside it at 4.7 N (random layout 46). The same vector bounds the walls (a cap and a
+        wall of two readings left an empty wedge: ``fields.wall_bounds``)."""
+        if contact is None:
+            self._reactions.clear()
+            return None
+        if not self._reactions or self._reactions[-1][0] != time:
+            self._reactions.append((time, -contact.force * contact.direction))
+        while self._reactions[0][0] < time - self.params.reaction_hold - 1e-9:
+            self._reactions.popleft()
+        return max(self._reactions, key=lambda entry: float(entry[1] @ entry[1]))[1]
 
     def _roadmap(self, goal: np.ndarray, obstacles: Obstacles) -> Roadmap:
         """The ways to ``goal`` round every inoperable object known (``local_target.roadmap``), rebuilt
@@ -438,7 +458,7 @@ class ReactivePlanner:
             directions.append(sectors)
             limits.append(approach_speed_limit(sector_gaps, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
         directions = np.concatenate(directions)
-        reaction = np.zeros(2) if contact is None else -contact.force * contact.direction
+        reaction = self._reaction(time, contact)
         if len(directions):
             drive = limit_towards(drive, tool_velocity, directions, np.concatenate(limits), p.viscous_gain,
                                   p.max_damping, p.touch_force, reaction, walls)
