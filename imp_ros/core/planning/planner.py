@@ -19,7 +19,8 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
 
       F* = k_g (g* − x) − k_d ẋ                                  attraction, viscosity  (eqs. 16, 17, 34)
            with the unknown objects' viscous fields along n_i,    (``fields.limit_towards``, eqs. 21–25)
-             all at once, last, and bounding the total with the contact's measured reaction; an
+             all at once, last, and bounding the total with the contact's measured reaction (held
+             at its peak for ``reaction_hold``: ``_reaction``); an
              operable object not in contact is met the same way at ``push_speed``, not at cruise
              (its class may be wrong: a fixed object taken for it was hit at 53 N); an unknown object
              the tool is within ``creep_gap`` of and the way to g* does not cross is passed, not
