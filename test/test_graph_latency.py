@@ -40,16 +40,19 @@ def test_the_bag_of_a_real_time_run_has_every_topic_from_its_start(real_time_bag
     (``wait_for_recorder``): before, a real-time bag began 0.5–1.8 s late on the controller's,
     the planner's, the skin's and the understanding's topics."""
     # the answers to the first state begin with it; the skin's topics with the first frame the bridge
-    # places on a joint state (tens of ms into the run), the understanding's with them
+    # places on a joint state (tens of ms into the run, 137 ms once), the understanding's with them, and
+    # the planner's too: in real time it ticks on the skin's frames (its first tick on the first frame)
     begins = {"/joint_states": 0.05, "/clock": 0.05, "/ground_truth/objects": 0.05, "/joint_command": 0.05,
-              "/planner/force": 0.05, "/planner/intent": 0.05, "/skin/contacts": 0.25, "/skin/taxels": 0.25,
+              "/planner/force": 0.25, "/planner/intent": 0.25, "/skin/contacts": 0.25, "/skin/taxels": 0.25,
               "/understanding/objects": 0.25}
+    firsts = {}
     for topic, latest in begins.items():
         msg = next((m for _, m in read_topic(real_time_bag, topic)), None)
         assert msg is not None, f"{topic} is not in the bag"
         stamp = msg.clock if topic == "/clock" else msg.header.stamp
-        first = stamp.sec + stamp.nanosec * 1e-9
-        assert first < latest, f"{topic} begins at {first:.3f} s"
+        firsts[topic] = stamp.sec + stamp.nanosec * 1e-9
+        assert firsts[topic] < latest, f"{topic} begins at {firsts[topic]:.3f} s"
+    assert firsts["/planner/force"] - firsts["/skin/contacts"] < 0.0101, firsts  # within a planner period
 
 
 @pytest.mark.graph
