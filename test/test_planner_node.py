@@ -123,6 +123,7 @@ def _ticks_after_start(graph: Graph, hardware: Hardware, frame_period: float = F
     wait_until(lambda: hardware.run(next(starts), 0.02) or bool(hardware.intents), 30, None, "the planner's first tick")
     graph.alive()
     hardware.intents.clear()
+    hardware.forces.clear()
     for kept in hardware.outputs.values():
         kept.clear()
     hardware.run(2.0, 0.4, **run)
