@@ -592,3 +592,20 @@ def test_a_dip_of_the_skins_force_does_not_loosen_the_cap_towards_a_neighbour_an
     assert press(held, 0.01 + P.reaction_hold + 0.01, 2.9) == pytest.approx(fresh, abs=1e-6), "the peak forgotten"
     held.tick(tool, np.zeros(2), 0.2, objects, None)  # the contact lost: forgotten at once
     assert press(held, 0.21, 2.9) == pytest.approx(fresh, abs=1e-6)
+
+
+def test_the_viscous_fields_force_is_continuous_in_the_drive():
+    """Random layout 46: an unknown object's f_i = F·n_i crossed 0 every third tick, its bound on the
+    joint projection fell from its cap to 0, and F* jumped by 11.4 N at 33 Hz. A drive of 8 N turned
+    through 360° in 0.05° steps (7 mN each), three objects round the tool: each step of F* is as small,
+    and the caps hold."""
+    angles = np.radians([0.0, 70.0, -140.0])
+    directions = np.column_stack([np.cos(angles), np.sin(angles)])
+    limits = np.array([P.safe_speed, 0.045, 0.02])  # at contact, in ε, nearer
+    turns = np.linspace(0.0, 2.0 * np.pi, 7201)
+    forces = np.array([limit_towards(8.0 * np.array([np.cos(t), np.sin(t)]), np.zeros(2), directions, limits,
+                                     P.viscous_gain, P.max_damping, P.touch_force) for t in turns])
+    steps = np.linalg.norm(np.diff(forces, axis=0), axis=1)
+    assert steps.max() < 0.05, f"F* jumps by {steps.max():.2f} N at {np.degrees(turns[steps.argmax()]):.1f}°"
+    caps = np.maximum(P.max_damping * limits, P.touch_force)
+    assert np.all(forces @ directions.T <= caps + 1e-9)

@@ -95,3 +95,9 @@ def test_trials_on_worker_processes_give_the_verdicts_of_one_process_in_order():
     assert repr(pooled) == repr(alone), "bit for bit (repr: a target not reached is NaN)"
     with pytest.raises(ValueError, match="workers"):
         list(run_trials(scenarios, workers=0))
+
+
+def test_an_empty_table_runs_in_the_loop_and_is_judged():
+    """The default scenario has no objects: its trace has (N, 0) object arrays, not a crash."""
+    verdict = next(run_trials([shipped("default")], time_limit=0.5, workers=1))
+    assert verdict.objects == () and verdict.failures() == ["target not reached"]

@@ -141,5 +141,5 @@ def trace_of(rows: list[tuple], scenario: Scenario, beliefs: list[ObjectBelief],
         speed=np.array([r[2] for r in rows]), intents=[p.intent for p in plans],
         contact_objects=np.array([p.object_id for p in plans]), skin_force=np.array([p.contact_force for p in plans]),
         object_names=tuple(o.name for o in scenario.objects),
-        object_positions=np.array([r[4] for r in rows]).reshape(-1, k, 2),
-        object_forces=np.array([r[5] for r in rows]).reshape(-1, k), beliefs=beliefs, reached_times=reached)
+        object_positions=np.array([r[4] for r in rows]).reshape(len(rows), k, 2),
+        object_forces=np.array([r[5] for r in rows]).reshape(len(rows), k), beliefs=beliefs, reached_times=reached)

@@ -79,16 +79,21 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     unexplained surface, operable ones not in contact) along ``directions`` n_i (unit, tool → object;
     (2,) or (m, 2)) and their ``speed_limits`` v_lim,i [m/s] (scalar or (m,)), all at once:
 
-    - each n_i the drive pushes along, f_i = force·n_i > 0, is cut to c_i = min(f_i, max(D_max v_lim,i,
-      touch_force)) and its damping raised from k_d to the critical D_i = max(k_d, c_i / v_lim,i) ≤ D_max
-      (module docstring);
-    - the cuts hold jointly: the drive is projected onto {F : F·n_i ≤ c_i for every i} (the other
-      directions' caps bound the ones the drive did not push along; ``project_onto_caps``). Cut one
-      after another, a cut towards one object of a narrow gap pushed the tool towards the other
+    - each n_i the drive pushes along, f_i = force·n_i > 0, is cut to c_i = min(f_i, C_i), the cap
+      C_i = max(D_max v_lim,i, touch_force), and its damping raised from k_d to the critical
+      D_i = max(k_d, c_i / v_lim,i) ≤ D_max (module docstring);
+    - the cuts hold jointly: the drive is projected onto {F : F·n_i ≤ b_i for every i}
+      (``project_onto_caps``), b_i = min(C_i, max(f_i, C_i − f_i)): the cap where the drive does not
+      push along n_i (the others' cuts may turn the tool towards it up to C_i), f_i from C_i / 2 to
+      C_i (the push is not cut, nor raised), and from C_i to C_i / 2 as f_i grows from 0, so that F*
+      is continuous in the drive. With b_i = f_i for every f_i > 0, b_i fell from C_i to 0 as f_i
+      crossed 0, and F* jumped by up to C_i: 11.4 N every third tick as an unknown object's f_i
+      crossed 0 (random layout 46, whose fixed object was then first touched at 3.5 N). Cut one after
+      another, a cut towards one object of a narrow gap pushed the tool towards the other
       (n₁·n₂ < 0), and the tool slid into the gap at 1 cm/s;
     - ``external`` [N] (2,), the force the environment is measured to exert on the tool (the skin's
       contact: an object being pushed pushes back), tightens the caps where it pushes towards n_i:
-      c_i − max(0, F_ext·n_i) (F* then holds the tool back against it). A pushed spring's reaction
+      b_i − max(0, F_ext·n_i) (F* then holds the tool back against it). A pushed spring's reaction
       drove the tool into the neighbour beside it at 1.7 cm/s, damped by D_max alone. Where it pushes
       away from n_i the cap is not loosened: the contact may end (slip) at any tick;
     - ``walls`` (k, 2), unit, tool → each inoperable object within the clearance: the drive is projected
@@ -108,9 +113,10 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     along = directions @ force
     caps = np.maximum(max_damping * limits, touch_force)
     active = along > 0.0  # driven towards it: slowed; moving off or past it: only its cap bounds the others' cuts
-    cuts = np.where(active, np.minimum(along, caps), caps)
+    cuts = np.minimum(along, caps)
     damping = np.where(active, np.minimum(np.maximum(viscous_gain, cuts / limits), max_damping), viscous_gain)
-    bounds = cuts - np.maximum(directions @ external, 0.0)
+    bounds = np.minimum(caps, np.abs(along - caps / 2) + caps / 2)  # b_i: C_i − f_i, then f_i, capped at C_i
+    bounds -= np.maximum(directions @ external, 0.0)
     walls = np.empty((0, 2)) if walls is None else np.asarray(walls, dtype=float).reshape(-1, 2)
     drive = project_onto_caps(force, np.concatenate([directions, walls]),
                               np.concatenate([bounds, wall_bounds(walls, external)]))
