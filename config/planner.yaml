@@ -28,6 +28,8 @@ planner:
     squeeze_force: 3.0          # N, a blocked elastic object is gone round pressed with about this much
     reaction_hold: 0.05         # s, the contact's measured reaction is held at its peak this long (the
                                 # skin's force dips for a frame as the contact moves between taxels)
+    wrist_radius: 0.04          # m, the wrist's housings about the probe's axis: an object the skin sees rise
+                                # above the flange (robot.yaml) is gone round on its disc widened by 2 cm
     probe_mean_force: 4.0       # N, F₀ (F₀ + F₁ = F_safe)
     probe_force_amplitude: 3.0  # N, F₁ < F₀
     probe_frequency: 0.5        # Hz

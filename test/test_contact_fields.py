@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from imp_ros.core.planning.belief import Contact, ObjectBelief, skin_contact, unexplained_points
+from imp_ros.core.planning.belief import Contact, ObjectBelief, reading_surface, skin_contact
 from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, holding_off, limit_towards,
                                           nearest_per_sector, project_onto_caps, pushing_force, repulsive_force,
                                           wall_bounds)
@@ -249,8 +249,10 @@ def test_the_surface_no_object_explains_slows_the_tool_as_an_unknown_object_woul
         [[0.52, 0.0, 0.05], [0.5, 0.02, 0.05]]), normals=np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
         proximity=np.array([0.004, 0.03]), force=np.zeros(2), status=np.full(2, STATUS_VALID, dtype=np.uint8))
     known = ObjectBelief(1, np.array([0.5, 0.09]), 0.04, "unknown")  # explains the point at (0.5, 0.05)
-    points = unexplained_points(reading, [known], 0.0, 0.02)
+    surface = reading_surface(reading, [known], 0.0, 0.02, P.wrist_height)
+    points = surface.unexplained
     np.testing.assert_allclose(points, [[0.524, 0.0]], atol=1e-6)
+    assert surface.raised.shape == (0, 2), "5 cm up: below the wrist"
     planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
     cruising = CRUISE * X
     free = planner.tick(np.array([0.5, 0.0]), cruising, 0.0).force
@@ -609,3 +611,26 @@ def test_the_viscous_fields_force_is_continuous_in_the_drive():
     assert steps.max() < 0.05, f"F* jumps by {steps.max():.2f} N at {np.degrees(turns[steps.argmax()]):.1f}°"
     caps = np.maximum(P.max_damping * limits, P.touch_force)
     assert np.all(forces @ directions.T <= caps + 1e-9)
+
+
+def test_an_object_the_skin_sees_rise_above_the_flange_is_met_by_the_wrist_not_the_probe():
+    """three_objects: a 20 cm fixed object was first touched by the wrist (4 cm about the probe's axis)
+    at 9.5 N, the probe 2 cm short of the creep. A wrist taxel's point 18 cm up on its outline widens
+    its disc by wrist_radius − tool_radius, for good: the tool slows to the creep 2 cm earlier."""
+    post = ObjectBelief(1, np.array([0.60, 0.0]), 0.05, "unknown")
+    wrist_taxel = TaxelReading(stamp=0.0, sequence=0, ids=np.arange(1), positions=np.array([[0.50, 0.0, 0.18]]),
+                               normals=np.array([[1.0, 0.0, 0.0]]), proximity=np.array([0.05]), force=np.zeros(1),
+                               status=np.full(1, STATUS_VALID, dtype=np.uint8))
+    surface = reading_surface(wrist_taxel, [post], 0.0, 0.02, P.wrist_height)
+    np.testing.assert_allclose(surface.raised, [[0.55, 0.0]], atol=1e-9)
+    assert surface.unexplained.shape == (0, 2), "on the post's outline"
+    tool = np.array([0.50, 0.0])  # the wrist 1 cm from the post, the probe 3 cm
+    cruising = CRUISE * X
+    probe_only = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    wrist = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    assert wrist.tick(tool, cruising, 0.0, [post], raised=surface.raised).force[0] \
+        < probe_only.tick(tool, cruising, 0.0, [post]).force[0] - 1.0, "braking for the wrist's 1 cm gap"
+    later = wrist.tick(tool, cruising, 0.01, [post]).force
+    assert later[0] == pytest.approx(wrist.tick(tool, cruising, 0.02, [post], raised=surface.raised).force[0])
+    assert wrist.raised == {1} and later[0] < probe_only.tick(tool, cruising, 0.01, [post]).force[0] - 1.0, \
+        "once seen raised, always widened"

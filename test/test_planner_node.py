@@ -184,3 +184,14 @@ def test_the_planner_publishes_the_command_of_the_controllers_mode_only_and_x_st
     poses = sorted(hardware.outputs["planned_pose"])
     assert 3 <= len(poses) <= 5 and set(poses) <= set(ticks), poses  # one tick in ten, at status_rate 10 Hz
     assert np.diff(poses) == pytest.approx(0.1, abs=1e-6), poses
+
+
+@pytest.mark.parametrize("wrist_radius, named", [(0.01, "must be at least the tool's radius 0.02 m"),
+                                                 (0.5, "wrist_radius")], ids=["narrower_than_the_probe", "range"])
+def test_a_wrist_narrower_than_the_probe_or_out_of_range_stops_the_node_with_a_message(graph: Graph, wrist_radius,
+                                                                                       named) -> None:
+    process = graph.start(node_spec("planner", wrist_radius=wrist_radius))
+    code = process.popen.wait(30)
+    process.wait_or_kill(5)
+    output = "\n".join(process.tail(50))
+    assert code == 2 and "wrist_radius" in output and named in output, output

@@ -25,7 +25,8 @@ The environment (core: ``planning.belief``): the newest /understanding/objects a
 /understanding/contact_models make the objects the planner knows; the newest /skin/contacts (the
 taxels in contact or with an object near, stamped when sensed), if sensed within ``contact_timeout``
 of the tick's state, the contact (``belief.reading_contact``) and the surface no object explains
-yet (``belief.unexplained_points``). Each tick's decision goes on /planner/intent (imp_msgs/MotionIntent): intent, the
+yet or that rises above the wrist (``belief.reading_surface``; the wrist's height is the flange's,
+robot.yaml's tool_height + tool length). Each tick's decision goes on /planner/intent (imp_msgs/MotionIntent): intent, the
 object in contact with its class and σ, x*, g* and F*, and the sensing stamp of the contact F* was
 computed from (``contact_stamp``, zero without one: the controller measures the reaction latency
 with it, imp_ros/core/control/reaction_latency.py).
@@ -65,7 +66,8 @@ from imp_ros import paths
 from imp_ros.core.control.controller import CONTROL_MODES
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.lockstep import InputLog, frame_of, frames_due, period_due, period_of
-from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading_contact, unexplained_points
+from imp_ros.core.planning.belief import (NO_SURFACE, Contact, ObjectBelief, Surface, combine, reading_contact,
+                                         reading_surface)
 from imp_ros.core.planning.planner import PERCEIVE, PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
@@ -105,6 +107,8 @@ PARAMS = [
     Param("squeeze_force", 3.0, "a blocked elastic object is gone round pressed with about this much [N]", 0.0, 15.0),
     Param("reaction_hold", 0.05, "the contact's measured reaction is held at its peak this long [s] (the skin's "
           "force dips for a frame as the contact moves between taxels)", 0.0, 1.0),
+    Param("wrist_radius", 0.04, "the wrist's housings about the probe's axis [m]: an object the skin sees rise above "
+          "the flange is gone round on its disc widened by wrist_radius − the tool's radius", 0.0, 0.2),
     Param("probe_mean_force", 4.0, "F₀ of the probing force [N]", 0.0, 30.0),
     Param("probe_force_amplitude", 3.0, "F₁ of the probing force [N], below F₀", 0.0, 30.0),
     Param("probe_frequency", 0.5, "f of the probing force [Hz]", 0.01, 10.0),
@@ -145,6 +149,9 @@ class PlannerNode(Node):
         if p["probe_force_amplitude"] >= p["probe_mean_force"]:
             raise ParameterError(f"probe_force_amplitude {p['probe_force_amplitude']} N must be below "
                                  f"probe_mean_force {p['probe_mean_force']} N (the probe must never pull away)")
+        if p["wrist_radius"] < config.tool.radius:
+            raise ParameterError(f"wrist_radius {p['wrist_radius']} m must be at least the tool's radius "
+                                 f"{config.tool.radius} m (robot.yaml): the wrist is met no earlier than the probe")
         probing = ProbingParams(p["probe_mean_force"], p["probe_force_amplitude"], p["probe_frequency"],
                                 p["probe_damping"], p["probe_lateral_stiffness"], p["probe_ramp"], p["probe_max_time"],
                                 p["probe_max_speed"], p["max_damping"])
@@ -154,7 +161,7 @@ class PlannerNode(Node):
                           p["approach_deceleration"], p["creep_gap"], p["max_damping"], p["touch_force"],
                           p["clearance"], p["repulsion_gain"], p["push_force"], p["push_speed"], p["contact_force"],
                           p["release_time"], probing, p["push_stall_time"], p["squeeze_force"],
-                          p["reaction_hold"]),
+                          p["reaction_hold"], p["wrist_radius"], config.tool_height + config.tool.length),
             np.array(scenario.targets),
             scenario.target_tolerance,
         )
@@ -231,7 +238,9 @@ class PlannerNode(Node):
         self.tick_walls.append(time.monotonic())
         with self.timer:
             position, velocity = self.robot.tool_motion(q, v)
-            out = self.planner.tick(position[:2], velocity[:2], stamp, self.objects, *self.skin_at(stamp))
+            contact, surface = self.skin_at(stamp)
+            out = self.planner.tick(position[:2], velocity[:2], stamp, self.objects, contact, surface.unexplained,
+                                    surface.raised)
         self.publish(out, msg, position[2])
 
     def on_objects(self, msg: ObjectList) -> None:
@@ -360,19 +369,20 @@ class PlannerNode(Node):
             self.applied_period = period if self.object_log.ready(period) and self.model_log.ready(period) else None
         self.tick_on(msg, stamp, q, v)
 
-    def skin_at(self, stamp: float) -> tuple[Contact | None, np.ndarray]:
-        """The skin's contact and the surface points (k, 2) [m] it sees that no object explains
-        (``belief.unexplained_points``), for a tick on the state of ``stamp`` [s]: of the newest
-        /skin/contacts if sensed within ``contact_timeout`` before it (or after), else None and none.
+    def skin_at(self, stamp: float) -> tuple[Contact | None, Surface]:
+        """The skin's contact and the surface it sees (``belief.reading_surface``), for a tick on the
+        state of ``stamp`` [s]: of the newest /skin/contacts if sensed within ``contact_timeout``
+        before it (or after), else None and none.
         Keeps the contact's sensing stamp [s] in ``contact_stamp`` (0 for None), for the tick's /planner/intent."""
         self.contact_stamp = 0.0
         reading = self._reading()
         if reading is None or stamp - reading.stamp > self.p["contact_timeout"]:
-            return None, np.empty((0, 2))
+            return None, NO_SURFACE
         contact = reading_contact(reading, self.objects, self.p["assign_distance"], self.p["contact_force"])
         if contact is not None:
             self.contact_stamp = reading.stamp
-        return contact, unexplained_points(reading, self.objects, self.table_height, self.p["assign_distance"])
+        return contact, reading_surface(reading, self.objects, self.table_height, self.p["assign_distance"],
+                                        self.planner.params.wrist_height)
 
     def _reading(self) -> TaxelReading | None:
         """``self.contacts`` as a TaxelReading (``skin_messages.from_msg``), converted once."""

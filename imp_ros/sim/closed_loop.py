@@ -7,8 +7,8 @@ the skin every ``skin_period``, its frame through the bridge core (``TaxelStream
 environment model (``EnvironmentModel.update``, the understanding node's two paths in one
 thread); the planner every ``planner.period`` from the same state, with the object list and
 models as the understanding node last published them (every ``belief_period``), the newest
-reading's contact (``belief.skin_contact``) and the surface it sees that no object explains
-(``belief.unexplained_points``). Headless and deterministic for a seed: tests,
+reading's contact (``belief.skin_contact``) and the surface it sees that no object explains or
+that rises above the wrist (``belief.reading_surface``). Headless and deterministic for a seed: tests,
 tuning and campaigns run on it.
 """
 
@@ -21,7 +21,7 @@ import numpy as np
 
 from imp_ros.core.control.controller import ControllerParams, LowLevelController
 from imp_ros.core.control.inverse_kinematics import home_joint_positions
-from imp_ros.core.planning.belief import ObjectBelief, combine, reading_contact, unexplained_points
+from imp_ros.core.planning.belief import ObjectBelief, combine, reading_contact, reading_surface
 from imp_ros.core.planning.planner import PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.scenario import Scenario
 from imp_ros.core.skin.protocol import encode_frame
@@ -109,8 +109,9 @@ def run_closed_loop(scenario: Scenario, params: LoopParams = LoopParams(), time_
                     beliefs, published_at = beliefs_of(environment), time
                 position, velocity = robot.tool_motion(q, v)
                 contact = reading_contact(reading, beliefs, params.assign_distance, params.planner.contact_force)
-                unexplained = unexplained_points(reading, beliefs, scenario.table.height, params.assign_distance)
-                plan = planner.tick(position[:2], velocity[:2], time, beliefs, contact, unexplained)
+                surface = reading_surface(reading, beliefs, scenario.table.height, params.assign_distance,
+                                          params.planner.wrist_height)
+                plan = planner.tick(position[:2], velocity[:2], time, beliefs, contact, surface.unexplained, surface.raised)
                 states = world.object_states()
                 rows.append((time, position[:2], float(np.linalg.norm(velocity[:2])), plan, states.positions[:, :2], peak))
                 peak = np.zeros(len(scenario.objects))

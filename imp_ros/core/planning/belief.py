@@ -16,6 +16,11 @@ come into view, one hidden behind another until the arm moved round, one too clo
 tracker to have found it before the first move). The planner slows towards them as towards an
 unknown object: the skin sees them a reading after they come into range, the tracker's track comes
 hundreds of milliseconds later.
+
+Raised surface: the points seen higher above the table than ``wrist_height`` (the flange: the tool's
+top). The planner's objects are discs in the tool's plane, gone round by the probe; an object that
+rises above the flange is met first by the wrist, which is wider than the probe (``PlannerParams.
+wrist_radius``): the planner widens the disc of an object such a point lies on.
 """
 
 from __future__ import annotations
@@ -99,20 +104,34 @@ def reading_contact(reading: TaxelReading | None, objects: list[ObjectBelief], a
     return skin_contact(pressed.positions, pressed.normals, pressed.force, objects, assign_distance, min_force)
 
 
-def unexplained_points(reading: TaxelReading | None, objects: list[ObjectBelief], table_height: float,
-                       margin: float) -> np.ndarray:
-    """The reading's surface points (k, 2) [m] farther than ``margin`` [m] outside every object's disc
-    (module docstring), the table top at ``table_height`` [m]; none without a reading, or for a stale one."""
+@dataclass(frozen=True)
+class Surface:
+    """A reading's surface points [m] as the planner takes them: those no object explains (k, 2) and
+    those seen above the wrist's height (j, 2) (module docstring)."""
+
+    unexplained: np.ndarray
+    raised: np.ndarray
+
+
+NO_SURFACE = Surface(np.empty((0, 2)), np.empty((0, 2)))
+
+
+def reading_surface(reading: TaxelReading | None, objects: list[ObjectBelief], table_height: float,
+                    margin: float, wrist_height: float) -> Surface:
+    """The reading's surface points (``proximity_points.surface_points``, the table top at
+    ``table_height`` [m]): those farther than ``margin`` [m] outside every object's disc, and those
+    higher than ``wrist_height`` [m] above the table; none without a reading, or for a stale one."""
     if reading is None or reading.stale:
-        return np.empty((0, 2))
-    points = surface_points(reading.positions, reading.normals, reading.proximity, table_height,
-                            valid=(reading.status & STATUS_VALID) != 0).points
+        return NO_SURFACE
+    seen = surface_points(reading.positions, reading.normals, reading.proximity, table_height,
+                          valid=(reading.status & STATUS_VALID) != 0)
+    points, raised = seen.points, seen.points[seen.heights > table_height + wrist_height]
     if not objects or not len(points):
-        return points
+        return Surface(points, raised)
     centres = np.array([o.centre for o in objects])
     reach = np.array([o.radius for o in objects]) + margin
     distance = np.hypot(points[:, None, 0] - centres[None, :, 0], points[:, None, 1] - centres[None, :, 1])
-    return points[~(distance <= reach).any(axis=1)]
+    return Surface(points[~(distance <= reach).any(axis=1)], raised)
 
 
 def combine(tracks: Iterable[tuple[int, np.ndarray, float]],

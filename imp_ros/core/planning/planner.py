@@ -52,6 +52,12 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
 
     Δv  = F* T / m_a                                              eqs. 36–37 over the tick T, virtual mass m_a
 
+An object the skin has seen rise above ``wrist_height`` (a point of the raised surface within
+``RAISED_MARGIN`` of its disc: ``belief.reading_surface``) is, from then on, met by the wrist before
+the probe: every field above takes its disc widened by ``wrist_radius`` − ``tool_radius`` (``_widened``;
+the wrist's housings about the probe's axis). Taken at the probe's radius, a 20 cm fixed object
+was first touched by the wrist at 9.5 N, the tool still 2 cm short of its creep (three_objects).
+
 The targets of the scenario are visited in order: a target counts as reached when the tool enters
 its target domain (distance ≤ tolerance); then the next one becomes active. After the last one the
 planner keeps attracting the tool to it.
@@ -80,6 +86,7 @@ PUSH_PROGRESS = 0.005  # m along the push: a push that gains less than this in p
 GOAL_MARGIN = 1e-4  # m, the target lies this far outside an obstacle disc shrunk to hold it out
 MIN_CLEARANCE = 0.005  # m, a passage between inoperable objects is open with this much on either side of the tool
 MAX_SQUEEZE = 0.5  # share of its radius a blocking elastic object's disc is shrunk by at most (``_squeezed``)
+RAISED_MARGIN = 0.01  # m, a raised surface point this far outside an object's disc is on it (``_widened``)
 
 
 @dataclass(frozen=True)
@@ -109,6 +116,8 @@ class PlannerParams:
     push_stall_time: float = 3.0  # s, a push that gains less than PUSH_PROGRESS in this long is blocked
     squeeze_force: float = 3.0  # N, a blocking elastic object is gone round pressed with about this much
     reaction_hold: float = 0.05  # s, the contact's measured reaction is held at its peak this long (``_reaction``)
+    wrist_radius: float = 0.04  # m, the wrist's housings about the probe's axis (≥ tool_radius)
+    wrist_height: float = 0.15  # m above the table, the flange (robot.yaml: tool_height + tool length)
 
 
 @dataclass(frozen=True)
@@ -206,6 +215,7 @@ class ReactivePlanner:
         self._ways: tuple[np.ndarray, Roadmap] | None = None  # the roadmap to the goal and its key (``_roadmap``)
         self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
         self._reactions: deque[tuple[float, np.ndarray]] = deque()  # (time [s], F_ext [N]) of the contact
+        self.raised: set[int] = set()  # objects seen rising above wrist_height: met by the wrist (``_widened``)
 
     def _advance(self, tool: np.ndarray, time: float) -> None:
         while self.active_target < len(self.targets) and in_target_domain(
@@ -216,15 +226,15 @@ class ReactivePlanner:
 
     def tick(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float,
              objects: list[ObjectBelief] = (), contact: Contact | None = None,
-             unexplained: np.ndarray | None = None) -> PlannerOutput:
+             unexplained: np.ndarray | None = None, raised: np.ndarray | None = None) -> PlannerOutput:
         """Plan from the tool position [m] and velocity [m/s] in the plane at ``time`` [s], the objects
-        known now, the skin's contact (None: none) and the surface points (k, 2) [m] it sees that no
-        object explains (None: none)."""
+        known now, the skin's contact (None: none), the surface points (k, 2) [m] it sees that no
+        object explains and those it sees above ``wrist_height`` (None: none; ``belief.Surface``)."""
         self._advance(tool, time)
         p = self.params
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
         contact = contact if contact is not None and contact.force >= p.contact_force else None
-        objects = self._squeezed(self._with_decisions(objects))
+        objects = self._widened(self._squeezed(self._with_decisions(objects)), raised)
         by_id = {o.id: o for o in objects}
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
@@ -315,6 +325,18 @@ class ReactivePlanner:
         units = offsets / np.maximum(np.hypot(offsets[:, 0], offsets[:, 1]), 1e-9)[:, None]
         creep = np.where(discs.unknown[near], p.safe_speed, p.push_speed)
         return near, units, gaps[near], creep
+
+    def _widened(self, objects: list[ObjectBelief], raised: np.ndarray | None) -> list[ObjectBelief]:
+        """The objects with the disc of each one seen rising above ``wrist_height`` (now: a ``raised``
+        point (k, 2) [m] within ``RAISED_MARGIN`` of its disc; or before) widened by wrist_radius −
+        tool_radius (module docstring)."""
+        if raised is not None and len(raised) and objects:
+            centres = np.array([o.centre for o in objects])
+            reach = np.array([o.radius for o in objects]) + RAISED_MARGIN
+            near = np.hypot(raised[:, None, 0] - centres[None, :, 0], raised[:, None, 1] - centres[None, :, 1])
+            self.raised.update(o.id for o, seen in zip(objects, (near <= reach).any(axis=0)) if seen)
+        extra = self.params.wrist_radius - self.params.tool_radius
+        return [replace(o, radius=o.radius + extra) if o.id in self.raised else o for o in objects]
 
     def _squeezed(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
         """The objects with each blocking elastic one's disc shrunk by what it gives way under
