@@ -1,7 +1,7 @@
 # One fixed post between the home pose (0.40, 0) and the target: the tool meets it head-on.
 # A check of the skin (proximity falls as the tool nears the post, force on the taxels facing it
-# at contact) and of the safety limits: the free-space planner of this version pushes against the
-# post with its attraction (k_g r_p = 8 N) until the time limit, so the target is not reached.
+# at contact): the planner slows onto the post, probes it, finds it fixed and goes round (in-process
+# the target is reached at ~15.5 s).
 # World frame: origin at the robot base, x forward, z up (REP 103); SI units. Schema: docs/scenarios.md.
 name: fixed_post
 description: A fixed post (radius 4 cm, 10 cm tall) on the straight path from home to the target.
@@ -19,4 +19,4 @@ objects:
 targets:
   - [0.62, 0.0]
 target_tolerance: 0.005
-time_limit: 15
+time_limit: 30

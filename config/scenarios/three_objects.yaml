@@ -1,6 +1,6 @@
-# Schema example: one object of each kind (movable, elastic, fixed) and two targets.
-# It validates, but the targets may be unreachable until contact handling exists: the planner
-# of this version only moves in free space. World frame: origin at the robot base, x forward,
+# Schema example: one object of each kind (movable, elastic, fixed) and two targets. The objects are
+# 0.20 m tall, above the flange: the wrist meets them first, and the planner widens their discs by
+# the wrist's radius once the skin sees them that high (docs/scenarios.md). World frame: origin at the robot base, x forward,
 # z up (REP 103); lengths in m, mass in kg, K in N/m, D in N*s/m, time in s. Schema: docs/scenarios.md.
 name: three_objects
 description: A movable cylinder, an elastic one and a fixed one between the tool and its targets.
