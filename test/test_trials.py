@@ -16,7 +16,8 @@ from imp_ros.sim.closed_loop import LoopTrace
 from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, TrialVerdict, judge, run_trials
 
 ROBOT = load_robot_config()
-SHIPPED = ("movable_on_line", "fixed_on_line", "elastic_on_line", "wall_with_gap", "cabinet")
+SHIPPED = ("movable_on_line", "fixed_on_line", "elastic_on_line", "wall_with_gap", "cabinet",
+           "three_objects")  # the last one's objects are 20 cm tall: the wrist meets them first
 
 
 def shipped(name: str):
