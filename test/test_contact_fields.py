@@ -634,3 +634,18 @@ def test_an_object_the_skin_sees_rise_above_the_flange_is_met_by_the_wrist_not_t
     assert later[0] == pytest.approx(wrist.tick(tool, cruising, 0.02, [post], raised=surface.raised).force[0])
     assert wrist.raised == {1} and later[0] < probe_only.tick(tool, cruising, 0.01, [post]).force[0] - 1.0, \
         "once seen raised, always widened"
+
+
+def test_a_fixed_object_in_contact_is_never_pressed_with_its_own_reaction():
+    """Random layout 28: the tool, squeezed between an elastic object and a fixed one, met the fixed one
+    at 26 N. Its reaction loosened its wall's bound (F* + F_ext never into a wall) to what the skin
+    read there, held at its peak: F* pressed it at 29 N for 0.8 s, 48 N on it. A fixed object pushes
+    back only with the tool's own push: F* does not press it, whatever the skin reads."""
+    fixed = post("fixed")  # (0.56, 0), radius 0.04
+    elastic = ObjectBelief(2, np.array([0.44, 0.0]), 0.04, "elastic", 0.9, 300.0, 5.0, 0.0)  # behind the tool
+    tool = np.array([0.50, 0.004])  # touching both
+    planner = ReactivePlanner(P, np.array([[0.80, 0.03]]), 0.005)
+    for k, force in enumerate((5.0, 26.0, 37.0, 30.0)):
+        touch = Contact(np.array([0.52, 0.004]), X, force, object_id=1)
+        out = planner.tick(tool, np.zeros(2), 0.01 * k, [fixed, elastic], touch)
+        assert out.force @ X <= 1e-9, f"F* = {out.force} presses the fixed object, skin {force} N"

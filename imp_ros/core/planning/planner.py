@@ -282,7 +282,10 @@ class ReactivePlanner:
         moves between taxels; taken as it came, a dip loosened the cap towards an unknown neighbour
         for a tick, and F*, pushing an elastic object with 5 N, pressed the tool onto the fixed
         object beside it at 4.7 N (random layout 46). The same vector bounds the walls (a cap and a
-        wall of two readings left an empty wedge: ``fields.wall_bounds``)."""
+        wall of two readings left an empty wedge: ``fields.wall_bounds``). The approach takes none from
+        a contact on an object it does not push (fixed, or not understood): what that object pushes
+        back with is the tool's own push, and a wall bound loosened by it let F* press a fixed object
+        with what the skin read there, held at its peak: 29 N for 0.8 s, 48 N on it (random layout 28)."""
         if contact is None:
             self._reactions.clear()
             return None
@@ -482,6 +485,8 @@ class ReactivePlanner:
             limits.append(approach_speed_limit(sector_gaps, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
         directions = np.concatenate(directions)
         reaction = self._reaction(time, contact)
+        if touched is not None and (touched.inoperable or touched.id in self.not_understood):
+            reaction = None  # a fixed object's reaction is the tool's own push, returned (``_reaction``)
         if len(directions):
             drive = limit_towards(drive, tool_velocity, directions, np.concatenate(limits), p.viscous_gain,
                                   p.max_damping, p.touch_force, reaction, walls)
