@@ -18,11 +18,16 @@ from conftest import Graph, node_spec, ros_participant, wait_until
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from imp_msgs.msg import MotionIntent, TaxelArray
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from imp_ros.core.planning.belief import ObjectBelief
+from imp_ros.core.planning.planner import PlannerOutput
 from imp_ros.core.skin.taxel_stream import STATUS_CONTACT, STATUS_VALID, TaxelReading
 from imp_ros.nodes.conversions import to_seconds, to_time_msg
+from imp_ros.nodes.planner import FORCE_SCALE, MARKER_COLOURS, planner_markers
 from imp_ros.nodes.skin_messages import to_msg
 
 pytestmark = pytest.mark.graph
@@ -62,6 +67,11 @@ class Hardware:
                                     ("planned_pose", PoseStamped, lambda m: m.pose.position)):
             self.node.create_subscription(kind, f"/planner/{topic}", self._keeper(self.outputs[topic], vector), 100)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self.markers: dict[float, list[str]] = {}  # stamp → the namespaces of /planner/markers then
+        self.node.create_subscription(MarkerArray, "/planner/markers", self._on_markers, 10)
+
+    def _on_markers(self, msg: MarkerArray) -> None:
+        self.markers[round(to_seconds(msg.markers[0].header.stamp), 6)] = [m.ns for m in msg.markers]
 
     def _on_intent(self, msg: MotionIntent) -> None:
         self.intents[round(to_seconds(msg.header.stamp), 6)] = round(to_seconds(msg.contact_stamp), 6)
@@ -126,6 +136,7 @@ def _ticks_after_start(graph: Graph, hardware: Hardware, frame_period: float = F
     hardware.forces.clear()
     for kept in hardware.outputs.values():
         kept.clear()
+    hardware.markers.clear()
     hardware.run(2.0, 0.4, **run)
     hardware.spin(0.2)
     return dict(hardware.intents)
@@ -184,6 +195,10 @@ def test_the_planner_publishes_the_command_of_the_controllers_mode_only_and_x_st
     poses = sorted(hardware.outputs["planned_pose"])
     assert 3 <= len(poses) <= 5 and set(poses) <= set(ticks), poses  # one tick in ten, at status_rate 10 Hz
     assert np.diff(poses) == pytest.approx(0.1, abs=1e-6), poses
+    measured = {t: ns for t, ns in hardware.markers.items() if t >= 2.0}  # a warm-up one may come in late
+    assert set(measured) == set(poses), "the markers come with x*"
+    for namespaces in measured.values():
+        assert namespaces[0] == "" and {"energy_domain", "local_target", "planned_state", "force"} <= set(namespaces)
 
 
 @pytest.mark.parametrize("wrist_radius, named", [(0.01, "must be at least the tool's radius 0.02 m"),
@@ -195,3 +210,21 @@ def test_a_wrist_narrower_than_the_probe_or_out_of_range_stops_the_node_with_a_m
     process.wait_or_kill(5)
     output = "\n".join(process.tail(50))
     assert code == 2 and "wrist_radius" in output and named in output, output
+
+
+def test_the_markers_draw_the_objects_as_the_planner_took_them_and_f_star_from_the_tool() -> None:
+    out = PlannerOutput(force=np.array([4.0, -2.0]), delta_v=np.zeros(2), planned_position=np.array([0.45, 0.01]),
+                        active_target=0, reached_times=(math.nan,), local_target=np.array([0.48, 0.02]))
+    seen = [(ObjectBelief(3, np.array([0.55, 0.0]), 0.07, "unknown"), False),  # widened for the wrist: 5 + 2 cm
+            (ObjectBelief(5, np.array([0.40, 0.12]), 0.04, "elastic"), True)]  # blocking: gone round
+    tool = np.array([0.40, 0.0, 0.03])
+    markers = planner_markers(Header(frame_id="world"), out, tool, seen, 0.08).markers
+    assert markers[0].action == Marker.DELETEALL
+    by_ns = {(m.ns, m.id): m for m in markers[1:]}
+    assert by_ns[("objects", 3)].scale.x == pytest.approx(0.14) and by_ns[("objects", 5)].scale.x == pytest.approx(0.08)
+    assert (by_ns[("objects", 5)].color.r, by_ns[("objects", 5)].color.g) == pytest.approx(MARKER_COLOURS["inoperable"][:2])
+    assert by_ns[("energy_domain", 0)].scale.x == pytest.approx(0.16)
+    assert by_ns[("local_target", 0)].pose.position.x == pytest.approx(0.48)
+    start, end = by_ns[("force", 0)].points
+    assert (end.x - start.x, end.y - start.y) == pytest.approx((4.0 * FORCE_SCALE, -2.0 * FORCE_SCALE))
+    assert start.z == pytest.approx(0.03) and all(m.header.frame_id == "world" for m in markers)

@@ -18,8 +18,11 @@ the controller's watchdog holds the arm. Without a skin, and in lock-step, on th
 /joint_states message at or past each multiple. It needs no clock of its own (no /clock,
 use_sim_time false): robot time comes with the frames or the states, and /diagnostics are stamped
 with the latest one. Publishes the planned state x* (/planner/planned_pose,
-geometry_msgs/PoseStamped) and the progress through the targets (/planner/status,
-imp_msgs/PlannerStatus), both at ``status_rate`` (the status also on progress).
+geometry_msgs/PoseStamped), the progress through the targets (/planner/status,
+imp_msgs/PlannerStatus) and RViz markers of the tick's decision (/planner/markers,
+visualization_msgs/MarkerArray: the objects as the planner took them, coloured by its classes, with
+their discs widened for the wrist; ε; g*; x*; F* as an arrow), all at ``status_rate`` (the status
+also on progress).
 
 The environment (core: ``planning.belief``): the newest /understanding/objects and
 /understanding/contact_models make the objects the planner knows; the newest /skin/contacts (the
@@ -55,12 +58,13 @@ from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import Point, PoseStamped, TwistStamped, WrenchStamped
 from imp_msgs.msg import ContactModels, MotionIntent, ObjectList, PlannerStatus, TaxelArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
 
 from imp_ros import paths
 from imp_ros.core.control.controller import CONTROL_MODES
@@ -136,6 +140,54 @@ LOCKSTEP_CHECK = 0.05  # s of steady time between two checks of a waiting tick's
 LOCKSTEP_SETTLE = 0.2  # s of steady time after its topics are first seen matched before the first tick
 
 
+MARKER_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2),
+                  "local_target": (0.2, 0.4, 1.0), "planned_state": (1.0, 1.0, 1.0), "force": (1.0, 0.6, 0.0),
+                  "energy_domain": (0.2, 0.4, 1.0)}
+FORCE_SCALE = 0.005  # m of arrow per N of F*
+DISC_THICKNESS = 0.002  # m, the drawn discs
+
+
+def _marker(header: Header, ns: str, kind: int, xy: np.ndarray, height: float, size: float, colour: str,
+            alpha: float = 0.8, marker_id: int = 0) -> Marker:
+    """One marker at (x, y, height) [m]: a flat disc (CYLINDER) of diameter ``size`` or a SPHERE."""
+    marker = Marker(header=header, ns=ns, id=marker_id, type=kind, action=Marker.ADD)
+    marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = float(xy[0]), float(xy[1]), float(height)
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = marker.scale.y = float(size)
+    marker.scale.z = DISC_THICKNESS if kind == Marker.CYLINDER else float(size)
+    marker.color.r, marker.color.g, marker.color.b = MARKER_COLOURS[colour]
+    marker.color.a = alpha
+    return marker
+
+
+def planner_markers(header: Header, out: PlannerOutput, tool: np.ndarray, seen: list[tuple[ObjectBelief, bool]],
+                    energy_radius: float) -> MarkerArray:
+    """What a tick decided, for RViz, in the tool's plane (``tool`` (3,) [m]): the objects as the
+    planner took them (its classes, discs widened for the wrist or squeezed), ε, g*, x* and F*
+    (an arrow from the tool, ``FORCE_SCALE`` m/N). The first marker clears the previous ones."""
+    height = float(tool[2])
+    markers = [Marker(header=header, action=Marker.DELETEALL)]
+    for belief, inoperable in seen:
+        kind = "inoperable" if inoperable else ("unknown" if belief.unknown else "operable")
+        markers.append(_marker(header, "objects", Marker.CYLINDER, belief.centre, height, 2.0 * belief.radius, kind,
+                               marker_id=belief.id))
+    markers.append(_marker(header, "energy_domain", Marker.CYLINDER, tool, height, 2.0 * energy_radius,
+                           "energy_domain", alpha=0.15))
+    if out.local_target is not None:
+        markers.append(_marker(header, "local_target", Marker.SPHERE, out.local_target, height, 0.01, "local_target"))
+    markers.append(_marker(header, "planned_state", Marker.SPHERE, out.planned_position, height, 0.008, "planned_state"))
+    arrow = Marker(header=header, ns="force", id=0, type=Marker.ARROW, action=Marker.ADD)
+    arrow.points = [Point(x=float(tool[0]), y=float(tool[1]), z=height),
+                    Point(x=float(tool[0] + FORCE_SCALE * out.force[0]), y=float(tool[1] + FORCE_SCALE * out.force[1]),
+                          z=height)]
+    arrow.pose.orientation.w = 1.0
+    arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.003, 0.006, 0.008  # shaft and head diameters, head length
+    arrow.color.r, arrow.color.g, arrow.color.b = MARKER_COLOURS["force"]
+    arrow.color.a = 1.0
+    markers.append(arrow)
+    return MarkerArray(markers=markers)
+
+
 class PlannerNode(Node):
     """Converts messages and calls ``ReactivePlanner.tick`` once per period."""
 
@@ -177,6 +229,7 @@ class PlannerNode(Node):
         self.pose_pub = self.create_publisher(PoseStamped, "/planner/planned_pose", STREAM_DEPTH)
         self.status_pub = self.create_publisher(PlannerStatus, "/planner/status", STREAM_DEPTH)
         self.intent_pub = self.create_publisher(MotionIntent, "/planner/intent", STREAM_DEPTH)
+        self.markers_pub = self.create_publisher(MarkerArray, "/planner/markers", 10)
         self.create_subscription(ObjectList, "/understanding/objects", self.on_objects, 10)
         self.create_subscription(ContactModels, "/understanding/contact_models", self.on_models, 10)
         self.create_subscription(TaxelArray, "/skin/contacts", self.on_contacts, 10)
@@ -241,7 +294,7 @@ class PlannerNode(Node):
             contact, surface = self.skin_at(stamp)
             out = self.planner.tick(position[:2], velocity[:2], stamp, self.objects, contact, surface.unexplained,
                                     surface.raised)
-        self.publish(out, msg, position[2])
+        self.publish(out, msg, position)
 
     def on_objects(self, msg: ObjectList) -> None:
         """The object list (arrays of one length, finite values; else ignored)."""
@@ -391,9 +444,9 @@ class PlannerNode(Node):
                             else from_msg(self.contacts, self.robot.joint_names))
         return self.reading[1]
 
-    def publish(self, out: PlannerOutput, state: JointState | TaxelArray, height: float) -> None:
-        """The controller's command (F* or Δv) and the intent each tick; x* and (also on progress) the
-        status at ``status_rate``; all stamped with the state's stamp."""
+    def publish(self, out: PlannerOutput, state: JointState | TaxelArray, tool: np.ndarray) -> None:
+        """The controller's command (F* or Δv) and the intent each tick; x*, the markers and (also on
+        progress) the status at ``status_rate``; all stamped with the state's stamp (``tool`` (3,) [m])."""
         header = Header(stamp=state.header.stamp, frame_id="world")
         if self.p["mode"] == "impedance":
             command = WrenchStamped(header=header)
@@ -415,10 +468,11 @@ class PlannerNode(Node):
         if periodic:
             pose = PoseStamped(header=header)
             pose.pose.position.x, pose.pose.position.y = float(out.planned_position[0]), float(out.planned_position[1])
-            pose.pose.position.z = float(height)
+            pose.pose.position.z = float(tool[2])
             pose.pose.orientation.x = 1.0  # tool pointing down: 180° about x
             pose.pose.orientation.w = 0.0
             self.pose_pub.publish(pose)
+            self.markers_pub.publish(planner_markers(header, out, tool, self.planner.seen, self.planner.params.energy_radius))
         if periodic or out.active_target != self.last_active:
             status = PlannerStatus(active_target=out.active_target, target_count=len(out.reached_times),
                                    reached_time=list(out.reached_times))

@@ -216,6 +216,7 @@ class ReactivePlanner:
         self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
         self._reactions: deque[tuple[float, np.ndarray]] = deque()  # (time [s], F_ext [N]) of the contact
         self.raised: set[int] = set()  # objects seen rising above wrist_height: met by the wrist (``_widened``)
+        self.seen: list[tuple[ObjectBelief, bool]] = []  # the last tick's objects as it took them, inoperable or not
 
     def _advance(self, tool: np.ndarray, time: float) -> None:
         while self.active_target < len(self.targets) and in_target_domain(
@@ -235,6 +236,7 @@ class ReactivePlanner:
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
         contact = contact if contact is not None and contact.force >= p.contact_force else None
         objects = self._widened(self._squeezed(self._with_decisions(objects)), raised)
+        self.seen = [(o, self._inoperable(o)) for o in objects]
         by_id = {o.id: o for o in objects}
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
