@@ -7,6 +7,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Header
 
+CLASS_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2)}  # RViz, RGB
+
 
 def to_time_msg(seconds: float) -> Time:
     """Seconds → builtin_interfaces/Time (rounded to the nanosecond)."""

@@ -77,7 +77,7 @@ from imp_ros.core.planning.probing import ProbingParams
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
 from imp_ros.core.skin.taxel_stream import TaxelReading
-from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
+from imp_ros.nodes.conversions import CLASS_COLOURS, diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import run_node
@@ -140,9 +140,8 @@ LOCKSTEP_CHECK = 0.05  # s of steady time between two checks of a waiting tick's
 LOCKSTEP_SETTLE = 0.2  # s of steady time after its topics are first seen matched before the first tick
 
 
-MARKER_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2),
-                  "local_target": (0.2, 0.4, 1.0), "planned_state": (1.0, 1.0, 1.0), "force": (1.0, 0.6, 0.0),
-                  "energy_domain": (0.2, 0.4, 1.0)}
+MARKER_COLOURS = {**CLASS_COLOURS, "local_target": (0.2, 0.4, 1.0), "planned_state": (1.0, 1.0, 1.0),
+                  "force": (1.0, 0.6, 0.0), "energy_domain": (0.2, 0.4, 1.0)}
 FORCE_SCALE = 0.005  # m of arrow per N of F*
 DISC_THICKNESS = 0.002  # m, the drawn discs
 

@@ -52,7 +52,7 @@ from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.skin.layout import LayoutError, default_layout_path, load_layout
 from imp_ros.core.understanding.classification import ClassifierParams
 from imp_ros.core.understanding.environment import EnvironmentModel, EnvironmentParams, ObjectBatch
-from imp_ros.nodes.conversions import diagnostics, to_time_msg
+from imp_ros.nodes.conversions import CLASS_COLOURS, diagnostics, to_time_msg
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import MATCH_TIMEOUT, run_node, wait_for_matched
 from imp_ros.nodes.skin_messages import from_msg
@@ -73,7 +73,6 @@ PARAMS = [
 ]
 LOCKSTEP_DEPTH = 200  # lock-step: /skin/taxels queue depth (1 s of frames)
 SWITCH_INTERVAL = 0.0002  # s, Python's thread switch interval in this node (default 0.005)
-CLASS_COLOURS = {"unknown": (0.6, 0.6, 0.6), "operable": (0.2, 0.7, 0.2), "inoperable": (0.8, 0.2, 0.2)}
 OBJECT_CLASS = {"unknown": ObjectList.UNKNOWN, "operable": ObjectList.OPERABLE, "inoperable": ObjectList.INOPERABLE}
 MARKER_HEIGHT = 0.1  # m, drawn height of an object's cylinder
 

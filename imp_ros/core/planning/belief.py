@@ -126,12 +126,17 @@ def reading_surface(reading: TaxelReading | None, objects: list[ObjectBelief], t
     seen = surface_points(reading.positions, reading.normals, reading.proximity, table_height,
                           valid=(reading.status & STATUS_VALID) != 0)
     points, raised = seen.points, seen.points[seen.heights > table_height + wrist_height]
+    return Surface(points[~on_discs(points, objects, margin).any(axis=1)], raised)
+
+
+def on_discs(points: np.ndarray, objects: list[ObjectBelief], margin: float) -> np.ndarray:
+    """Whether each of ``points`` (k, 2) [m] lies in each object's disc or within ``margin`` [m]
+    outside it (k, m)."""
     if not objects or not len(points):
-        return Surface(points, raised)
+        return np.zeros((len(points), len(objects)), dtype=bool)
     centres = np.array([o.centre for o in objects])
     reach = np.array([o.radius for o in objects]) + margin
-    distance = np.hypot(points[:, None, 0] - centres[None, :, 0], points[:, None, 1] - centres[None, :, 1])
-    return Surface(points[~(distance <= reach).any(axis=1)], raised)
+    return np.hypot(points[:, None, 0] - centres[None, :, 0], points[:, None, 1] - centres[None, :, 1]) <= reach
 
 
 def combine(tracks: Iterable[tuple[int, np.ndarray, float]],

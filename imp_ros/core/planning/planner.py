@@ -72,7 +72,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from imp_ros.core.control.limits import clamp_norm
-from imp_ros.core.planning.belief import Contact, ObjectBelief
+from imp_ros.core.planning.belief import Contact, ObjectBelief, on_discs
 from imp_ros.core.planning.fields import (approach_speed_limit, attractive_force, cruise_speed, guard_probe,
                                           hausdorff_point, holding_off, limit_towards, nearest_per_sector,
                                           pushing_force, repulsive_force, surface_gaps, viscous_force)
@@ -236,13 +236,14 @@ class ReactivePlanner:
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
         contact = contact if contact is not None and contact.force >= p.contact_force else None
         objects = self._widened(self._squeezed(self._with_decisions(objects)), raised)
-        self.seen = [(o, self._inoperable(o)) for o in objects]
         by_id = {o.id: o for o in objects}
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
         discs = _Discs.of(objects)
         gaps = surface_gaps(tool, discs.centres, discs.radii, p.tool_radius)
-        inoperable = np.array([i for i, o in enumerate(objects) if self._inoperable(o)], dtype=int)
+        marks = [self._inoperable(o) for o in objects]
+        self.seen = list(zip(objects, marks))
+        inoperable = np.flatnonzero(marks)
         clearances, obstacles = self._layout(goal, discs, inoperable)
         local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target,
                                   lambda: self._roadmap(goal, obstacles))
@@ -335,11 +336,9 @@ class ReactivePlanner:
         """The objects with the disc of each one seen rising above ``wrist_height`` (now: a ``raised``
         point (k, 2) [m] within ``RAISED_MARGIN`` of its disc; or before) widened by wrist_radius −
         tool_radius (module docstring)."""
-        if raised is not None and len(raised) and objects:
-            centres = np.array([o.centre for o in objects])
-            reach = np.array([o.radius for o in objects]) + RAISED_MARGIN
-            near = np.hypot(raised[:, None, 0] - centres[None, :, 0], raised[:, None, 1] - centres[None, :, 1])
-            self.raised.update(o.id for o, seen in zip(objects, (near <= reach).any(axis=0)) if seen)
+        if raised is not None:
+            self.raised.update(o.id for o, seen in zip(objects, on_discs(raised, objects, RAISED_MARGIN).any(axis=0))
+                               if seen)
         extra = self.params.wrist_radius - self.params.tool_radius
         return [replace(o, radius=o.radius + extra) if o.id in self.raised else o for o in objects]
 
