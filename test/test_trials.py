@@ -3,6 +3,7 @@ judged by the issue's properties (imp_ros/sim/trial.py); and the judge itself on
 
 from __future__ import annotations
 
+import argparse
 import math
 
 import numpy as np
@@ -13,7 +14,7 @@ from imp_ros.core.planning.belief import ObjectBelief
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
 from imp_ros.sim.closed_loop import LoopTrace
-from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, TrialVerdict, judge, run_trials
+from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, TrialVerdict, judge, run_trials, seed_list
 
 ROBOT = load_robot_config()
 SHIPPED = ("movable_on_line", "fixed_on_line", "elastic_on_line", "wall_with_gap", "cabinet",
@@ -102,3 +103,11 @@ def test_an_empty_table_runs_in_the_loop_and_is_judged():
     """The default scenario has no objects: its trace has (N, 0) object arrays, not a crash."""
     verdict = next(run_trials([shipped("default")], time_limit=0.5, workers=1))
     assert verdict.objects == () and verdict.failures() == ["target not reached"]
+
+
+def test_the_campaign_takes_seeds_and_ranges_and_refuses_what_is_neither():
+    assert seed_list("0-3,28, 43") == [0, 1, 2, 3, 28, 43]
+    assert seed_list("7") == [7]
+    for bad in ("3-1", "a", "1-", "-2", "1,,2"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            seed_list(bad)

@@ -181,24 +181,38 @@ def describe(verdict: TrialVerdict) -> str:
     return "\n".join([head, *rows])
 
 
+def seed_list(text: str) -> list[int]:
+    """The seeds of ``text``: comma-separated seeds and inclusive ranges A-B ("0-19,28,43")."""
+    seeds = []
+    for part in text.split(","):
+        first, dash, last = part.strip().partition("-")
+        try:
+            low, high = int(first), int(last if dash else first)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part.strip()!r} is neither a seed nor a range A-B") from None
+        if low < 0 or high < low:
+            raise argparse.ArgumentTypeError(f"{part.strip()!r}: seeds are ≥ 0 and a range A-B has A ≤ B")
+        seeds.extend(range(low, high + 1))
+    return seeds
+
+
 def main() -> None:
     """Judge shipped scenarios (by name) and random layouts (``--seeds``) that have a solution."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="shipped scenarios (config/scenarios)")
-    parser.add_argument("--seeds", default="", help="random layouts A-B (inclusive)")
+    parser.add_argument("--seeds", type=seed_list, default=[],
+                        help="random layouts: seeds and inclusive ranges, e.g. 0-19,28")
     parser.add_argument("--time-limit", type=float, default=None, help="s, per trial (default: the scenario's)")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     args = parser.parse_args()
     config = load_robot_config()
     scenarios = [load_scenario(paths.scenario_path(n), config.reach) for n in args.names]
-    if args.seeds:
-        first, _, last = args.seeds.partition("-")
-        for seed in range(int(first), int(last or first) + 1):
-            scenario = random_scenario(seed)
-            if solvable(scenario):
-                scenarios.append(scenario)
-            else:
-                print(f"{scenario.name}: no solution, skipped")
+    for seed in args.seeds:
+        scenario = random_scenario(seed)
+        if solvable(scenario):
+            scenarios.append(scenario)
+        else:
+            print(f"{scenario.name}: no solution, skipped")
     verdicts = []
     for verdict in run_trials(scenarios, args.time_limit, args.workers):
         verdicts.append(verdict)
