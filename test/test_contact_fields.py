@@ -11,8 +11,8 @@ import pytest
 
 from imp_ros.core.planning.belief import Contact, ObjectBelief, reading_surface, skin_contact
 from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point, holding_off, limit_towards,
-                                          nearest_per_sector, project_onto_caps, pushing_force, repulsive_force,
-                                          wall_bounds)
+                                          nearest_per_sector, project_onto_caps, push_ceiling, pushing_force,
+                                          repulsive_force, wall_bounds)
 from imp_ros.core.skin.taxel_stream import STATUS_VALID, TaxelReading
 from imp_ros.core.planning.local_target import Obstacles, free, free_local_target, roadmap
 from imp_ros.core.planning.planner import APPROACH, PERCEIVE, PlannerParams, ReactivePlanner
@@ -649,3 +649,55 @@ def test_a_fixed_object_in_contact_is_never_pressed_with_its_own_reaction():
         touch = Contact(np.array([0.52, 0.004]), X, force, object_id=1)
         out = planner.tick(tool, np.zeros(2), 0.01 * k, [fixed, elastic], touch)
         assert out.force @ X <= 1e-9, f"F* = {out.force} presses the fixed object, skin {force} N"
+
+
+def test_the_skin_contact_is_one_per_object_pressed_the_strongest_first():
+    """A tool between two objects: each object's taxels give its own contact, not one mixed of both."""
+    right, left = post(), ObjectBelief(2, np.array([0.44, 0.0]), 0.04)  # the tool at 0.50 touches both
+    positions = np.array([[0.52, 0.0, 0.05], [0.52, 0.005, 0.05], [0.48, 0.0, 0.05]])
+    normals = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    contact = skin_contact(positions, normals, np.array([0.25, 0.25, 3.0]), [right, left], 0.02, 0.2)
+    assert contact.object_id == 2 and contact.force == 3.0
+    np.testing.assert_allclose(contact.direction, [-1.0, 0.0])
+    (other,) = contact.others
+    assert other.object_id == 1 and other.force == 0.5 and contact.total_force == 3.5
+    np.testing.assert_allclose(other.direction, [1.0, 0.0])
+    np.testing.assert_allclose(other.point, [0.52, 0.0025])
+
+
+def test_a_push_is_not_raised_by_the_caps_its_own_reaction_tightens():
+    """Random layout 9: an elastic object pushed along n, an unknown neighbour nearly opposite. Its
+    cap, tightened by the pushed object's reaction, was met by pushing harder, which raised the
+    reaction: 12.6 N, the tool 1 mm off the neighbour. The push is held at most at the neighbour's
+    cap over −n·n_i, so its reaction never presses the tool towards the neighbour past its cap."""
+    n = np.array([-0.56, 0.83]) / np.hypot(0.56, 0.83)  # into the pushed object
+    neighbour = np.array([0.99, -0.1]) / np.hypot(0.99, 0.1)
+    cap = max(P.max_damping * P.safe_speed, P.touch_force)
+    most = cap / -(n @ neighbour)
+    drive, reaction = 8.0 * n + np.array([0.0, 2.0]), -8.0 * n
+    raised = limit_towards(drive, np.zeros(2), neighbour, P.safe_speed, P.viscous_gain, P.max_damping,
+                           P.touch_force, reaction)
+    assert raised @ n > 8.5, "without the ceiling the cap is met by pushing harder"
+    held = limit_towards(drive, np.zeros(2), neighbour, P.safe_speed, P.viscous_gain, P.max_damping,
+                         P.touch_force, reaction, push=(n, 8.0))
+    assert held @ n == pytest.approx(most) and held @ neighbour <= cap - reaction @ neighbour + 1e-9
+    rows, bounds = push_ceiling((n, 8.0), -neighbour[None, :], np.array([cap]))
+    assert bounds[0] == 8.0, "a neighbour behind the pushed object does not bound the push"
+    np.testing.assert_allclose(rows, [n])
+    assert holding_off(drive, np.empty((0, 2)), None, (n, 3.0)) @ n == pytest.approx(3.0)
+
+
+def test_the_reaction_of_a_fixed_object_touched_beside_an_elastic_one_is_not_taken():
+    """The tool between an elastic object and a fixed one, the target beyond the fixed one: F_ext is
+    the elastic one's push only (the fixed one returns the tool's own), so F* does not press the
+    fixed one, though the skin presses it harder than the elastic one."""
+    fixed = post("fixed")  # (0.56, 0), radius 0.04
+    elastic = ObjectBelief(2, np.array([0.44, 0.0]), 0.04, "elastic", 0.9, 300.0, 5.0, 0.0)
+    tool = np.array([0.50, 0.0])
+    planner = ReactivePlanner(P, np.array([[0.80, 0.03]]), 0.005)
+    on_elastic = Contact(np.array([0.48, 0.0]), -X, 6.0, object_id=2)
+    for k in range(3):
+        touch = Contact(np.array([0.52, 0.0]), X, 26.0, object_id=1, others=(on_elastic,))
+        out = planner.tick(tool, np.zeros(2), 0.01 * k, [fixed, elastic], touch)
+        assert out.force @ X <= 1e-9, f"F* = {out.force} presses the fixed object"
+        assert out.contact_force == 32.0 and out.object_id == 1

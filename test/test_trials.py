@@ -13,7 +13,8 @@ from imp_ros import paths
 from imp_ros.core.planning.belief import ObjectBelief
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
-from imp_ros.sim.closed_loop import LoopTrace
+from imp_ros.core.planning.belief import Contact
+from imp_ros.sim.closed_loop import LoopTrace, contacts_on
 from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, TrialVerdict, judge, run_trials, seed_list
 
 ROBOT = load_robot_config()
@@ -27,7 +28,8 @@ def shipped(name: str):
 
 def trace(scenario, forces: np.ndarray, ends: np.ndarray, labels: list[str], contact_ids: np.ndarray,
           reached: float = 5.0) -> LoopTrace:
-    """A made-up run of ``scenario``: per-tick forces (N, k), final positions (k, 2), final beliefs' labels."""
+    """A made-up run of ``scenario``: per-tick forces (N, k), final positions (k, 2), final beliefs' labels,
+    the ids of the skin's contacts on the objects (N, k)."""
     n, k = forces.shape
     starts = np.array([[o.x, o.y] for o in scenario.objects])
     positions = np.repeat(starts[None], n, axis=0)
@@ -47,7 +49,7 @@ def test_the_judge_names_each_broken_property():
     forces[30:50, 1] = MAX_FORCE + 1.0  # the door pushed too hard
     ends = np.array([[o.x, o.y] for o in scenario.objects])
     ends[1, 0] += 0.05
-    ids = np.where(forces[:, 1] > 0.2, 2, np.where(forces[:, 0] > 0.2, 1, -1))
+    ids = np.where(forces > 0.2, np.arange(1, 4), -1)  # the skin's contact on each object: its belief's id
     verdict = judge(scenario, trace(scenario, forces, ends, ["movable", "fixed", "fixed"], ids, math.nan))
     failures = verdict.failures()
     assert "target not reached" in failures
@@ -66,7 +68,7 @@ def test_a_clean_run_passes_and_its_free_space_grows_when_the_door_is_pushed_awa
     forces[10:40, 1] = np.r_[np.full(6, 0.8), np.full(24, 5.0)]  # a gentle touch, then the push
     ends = np.array([[o.x, o.y] for o in scenario.objects])
     ends[1] = [1.0, 0.35]  # the door pushed far out of the way
-    ids = np.where(forces[:, 1] > 0.2, 2, -1)
+    ids = np.where(forces > 0.2, np.arange(1, 4), -1)
     verdict = judge(scenario, trace(scenario, forces, ends, ["unknown", "movable", "unknown"], ids))
     assert verdict.passed, verdict.failures()
     assert verdict.free_space["growth_percent"] > 0.0
@@ -111,3 +113,15 @@ def test_the_campaign_takes_seeds_and_ranges_and_refuses_what_is_neither():
     for bad in ("3-1", "a", "1-", "-2", "1,,2"):
         with pytest.raises(argparse.ArgumentTypeError):
             seed_list(bad)
+
+
+def test_each_true_object_takes_the_id_of_the_skins_contact_on_it():
+    """The tool between two objects: the planner's contact is the stronger one's; the judge reads each
+    object's class from the contact on it, not from the planner's one contact."""
+    centres, radii = np.array([[0.56, 0.0], [0.44, 0.0], [0.8, 0.3]]), np.array([0.04, 0.04, 0.05])
+    weak = Contact(np.array([0.521, 0.0]), np.array([1.0, 0.0]), 0.5, object_id=7)
+    strong = Contact(np.array([0.48, 0.0]), np.array([-1.0, 0.0]), 3.0, object_id=4, others=(weak,))
+    np.testing.assert_array_equal(contacts_on(strong, centres, radii, 0.02), [7, 4, -1])
+    np.testing.assert_array_equal(contacts_on(None, centres, radii, 0.02), [-1, -1, -1])
+    far = Contact(np.array([0.2, -0.3]), np.array([1.0, 0.0]), 3.0, object_id=4)
+    np.testing.assert_array_equal(contacts_on(far, centres, radii, 0.02), [-1, -1, -1])

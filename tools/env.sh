@@ -19,4 +19,11 @@ mkdir -p "$ROS_LOG_DIR"
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 # Discovery stays on this machine unless the caller asks otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# The same floating point on every x86-64 machine: numpy's kernels of its baseline (x86-64-v2) and
+# OpenBLAS's Nehalem ones, not those the CPU would pick (AVX2, AVX-512). The closed loop is chaotic
+# in the last bits: with the CPU's own kernels, random layouts 5 and 9 and a probing estimate passed
+# on one machine and failed on another, same code and wheels (docs/BENCHMARKS.md, session 12).
+# Set either variable beforehand to choose otherwise.
+export NPY_DISABLE_CPU_FEATURES="${NPY_DISABLE_CPU_FEATURES-X86_V3 X86_V4}"
+export OPENBLAS_CORETYPE="${OPENBLAS_CORETYPE-Nehalem}"
 unset _imp_root

@@ -21,7 +21,7 @@ import numpy as np
 
 from imp_ros.core.control.controller import ControllerParams, LowLevelController
 from imp_ros.core.control.inverse_kinematics import home_joint_positions
-from imp_ros.core.planning.belief import ObjectBelief, combine, reading_contact, reading_surface
+from imp_ros.core.planning.belief import Contact, ObjectBelief, combine, reading_contact, reading_surface
 from imp_ros.core.planning.planner import PlannerOutput, PlannerParams, ReactivePlanner
 from imp_ros.core.scenario import Scenario
 from imp_ros.core.skin.protocol import encode_frame
@@ -49,9 +49,10 @@ class LoopParams:
 
 @dataclass(frozen=True)
 class LoopTrace:
-    """Per planner tick: time [s], tool position [m] (N, 2), speed [m/s], intent, object in contact, skin
-    contact force [N]; per object and tick: true position [m] (N, k, 2) and robot contact force [N]
-    (N, k); the final beliefs; per target: reach time [s] (NaN if not)."""
+    """Per planner tick: time [s], tool position [m] (N, 2), speed [m/s], intent, skin contact force [N];
+    per object and tick: the belief id of the skin's contact on it (−1: none; ``contacts_on``), true
+    position [m] (N, k, 2) and robot contact force [N] (N, k); the final beliefs; per target: reach
+    time [s] (NaN if not)."""
 
     times: np.ndarray
     tool: np.ndarray
@@ -77,6 +78,21 @@ def beliefs_of(model: EnvironmentModel) -> list[ObjectBelief]:
     return combine(((t.id, t.centre, t.radius) for t in model.tracks()), models)
 
 
+def contacts_on(contact: Contact | None, centres: np.ndarray, radii: np.ndarray, within: float) -> np.ndarray:
+    """The belief id of the skin's contact on each true object (centres [m] (k, 2), radii [m] (k,)): each
+    of the reading's contacts (``belief.skin_contact``, one per belief pressed) goes to the object whose
+    outline its point is nearest, within ``within`` [m]; −1 where none (k,)."""
+    ids = np.full(len(radii), -1)
+    if contact is None or not len(radii):
+        return ids
+    for each in (contact, *contact.others):
+        gaps = np.abs(np.hypot(*(centres - each.point).T) - radii)
+        nearest = int(np.argmin(gaps))
+        if gaps[nearest] <= within:
+            ids[nearest] = each.object_id
+    return ids
+
+
 def run_closed_loop(scenario: Scenario, params: LoopParams = LoopParams(), time_limit: float | None = None,
                     seed: int = 0, setup: SkinSetup | None = None) -> LoopTrace:
     """Run ``scenario`` until every target is reached or ``time_limit`` [s] (default: the scenario's)."""
@@ -98,6 +114,7 @@ def run_closed_loop(scenario: Scenario, params: LoopParams = LoopParams(), time_
     published_at = -math.inf
     reading: TaxelReading | None = None
     peak = np.zeros(len(scenario.objects))
+    radii = np.array([o.radius for o in scenario.objects])
     cycle = physics = 0
     try:
         while world.time < limit:
@@ -113,7 +130,9 @@ def run_closed_loop(scenario: Scenario, params: LoopParams = LoopParams(), time_
                                           params.planner.wrist_height)
                 plan = planner.tick(position[:2], velocity[:2], time, beliefs, contact, surface.unexplained, surface.raised)
                 states = world.object_states()
-                rows.append((time, position[:2], float(np.linalg.norm(velocity[:2])), plan, states.positions[:, :2], peak))
+                on = contacts_on(contact, states.positions[:, :2], radii, params.assign_distance)
+                rows.append((time, position[:2], float(np.linalg.norm(velocity[:2])), plan, states.positions[:, :2], peak,
+                             on))
                 peak = np.zeros(len(scenario.objects))
                 if plan.done:
                     break
@@ -140,7 +159,8 @@ def trace_of(rows: list[tuple], scenario: Scenario, beliefs: list[ObjectBelief],
     return LoopTrace(
         times=np.array([r[0] for r in rows]), tool=np.array([r[1] for r in rows]).reshape(-1, 2),
         speed=np.array([r[2] for r in rows]), intents=[p.intent for p in plans],
-        contact_objects=np.array([p.object_id for p in plans]), skin_force=np.array([p.contact_force for p in plans]),
+        contact_objects=np.array([r[6] for r in rows], dtype=int).reshape(len(rows), k),
+        skin_force=np.array([p.contact_force for p in plans]),
         object_names=tuple(o.name for o in scenario.objects),
         object_positions=np.array([r[4] for r in rows]).reshape(len(rows), k, 2),
         object_forces=np.array([r[5] for r in rows]).reshape(len(rows), k), beliefs=beliefs, reached_times=reached)

@@ -4,8 +4,9 @@ objects displaced when pushed, the fixed ones untouched after their probe, the e
 
 The contact episodes are the summary's (``evaluation.summary.contact_episodes``) on the loop's
 per-tick peak forces. An object is *touched* when it has an episode. Its estimated class is that
-of the final belief the planner most often assigned the skin's contact to while the object was in
-contact (its track, wherever a push took it), else of the final belief nearest its true final
+of the final belief the skin's contact on it was most often assigned to while it was in contact
+(its track, wherever a push took it; ``closed_loop.contacts_on``: with the tool between two objects,
+the one contact of the planner is on one of them), else of the final belief nearest its true final
 circle (within ``MATCH_TOLERANCE``, as the summary matches tracks), else 'unknown'. A fixed object
 must read 'fixed', an operable one (movable, elastic) 'movable' or 'elastic': what decides the
 planner's response (push or go round); the summary keeps the finer class. Only touched objects are judged on class
@@ -111,8 +112,8 @@ class TrialVerdict:
 
 
 def estimated_class(centre: np.ndarray, radius: float, beliefs: list[ObjectBelief], contact_ids: np.ndarray) -> str:
-    """The label of the belief of the id most frequent in ``contact_ids`` (the planner's contact object
-    while the true object was touched, −1: none), else of the one nearest the true circle (centre [m],
+    """The label of the belief of the id most frequent in ``contact_ids`` (the skin's contact on the true
+    object while it was touched, ``closed_loop.contacts_on``, −1: none), else of the one nearest the true circle (centre [m],
     radius [m]) within ``MATCH_TOLERANCE``, else 'unknown'."""
     by_id = {b.id: b for b in beliefs}
     ids, counts = np.unique(contact_ids[contact_ids >= 0], return_counts=True)
@@ -135,7 +136,7 @@ def judge(scenario: Scenario, trace: LoopTrace, robot: RobotConfig | None = None
         start, end = trace.object_positions[0, k], trace.object_positions[-1, k]
         force = trace.object_forces[:, k]
         episodes = contact_episodes(trace.times, force, obj.name)
-        label = estimated_class(end, obj.radius, trace.beliefs, trace.contact_objects[force > CONTACT_THRESHOLD])
+        label = estimated_class(end, obj.radius, trace.beliefs, trace.contact_objects[force > CONTACT_THRESHOLD, k])
         verdicts.append(ObjectVerdict(obj.name, obj.kind, label, float(np.linalg.norm(end - start)), tuple(episodes)))
         final[obj.name] = (float(end[0]), float(end[1]))
     free = free_space_entry(scenario, final, robot, tuple(robot.home_xy), tuple(float(v) for v in trace.tool[-1]))

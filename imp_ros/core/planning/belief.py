@@ -4,10 +4,11 @@ and the skin's contact now (paper III-A, III-B as the reactive planner consumes 
 Paper → code: O_i with status O_k (unknown), O_m (operable), O_f (inoperable) is an ``ObjectBelief``
 (``label``: 'unknown' | 'fixed' | 'movable' | 'elastic'; fixed is inoperable, movable and elastic
 operable), θ̂ = [K, D, C] its ``stiffness`` [N/m], ``damping`` [N·s/m], ``constant_force`` [N], σ its
-``confidence``. The contact ``Contact``: the point where the skin is pressed [m], the push direction
-n (unit, from the tool into the object: the pressed taxels' outward normal, force-weighted), the
-skin's total contact force [N] and the object it belongs to (the nearest outline within
-``assign_distance``; −1 when none is known there).
+``confidence``. The contact ``Contact``, one per object the skin presses: the point where the
+skin is pressed [m], the push direction n (unit, from the tool into the object: the pressed taxels'
+outward normal, force-weighted), their contact force [N] and the object they belong to (each
+taxel's nearest outline within ``assign_distance``; −1 when none is known there); the strongest
+carries the others.
 
 Unexplained surface: the points s = p + d n [m] the reading's proximity sees (``proximity_points.
 surface_points``: the table and steep rays left out) that lie farther than ``assign_distance``
@@ -27,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -66,32 +67,61 @@ class ObjectBelief:
 
 @dataclass(frozen=True)
 class Contact:
-    """The skin's contact at a tick: point [m] (2,), push direction (2,) unit, force [N], object id (−1: none)."""
+    """The skin's contact with one object at a tick: point [m] (2,), push direction (2,) unit, force [N],
+    object id (−1: none); on the strongest, the contacts with the other objects pressed at that tick."""
 
     point: np.ndarray
     direction: np.ndarray
     force: float
     object_id: int = -1
+    others: tuple[Contact, ...] = ()
+
+    @property
+    def total_force(self) -> float:
+        """The skin's contact force [N], on every object pressed."""
+        return self.force + sum(other.force for other in self.others)
 
 
 def skin_contact(positions: np.ndarray, normals: np.ndarray, forces: np.ndarray, objects: list[ObjectBelief],
                  assign_distance: float, min_force: float) -> Contact | None:
     """The contact of a reading's pressed taxels (positions (k, 3) [m], outward normals (k, 3), forces
-    (k,) [N]; NaN or ≤ 0 ignored): force-weighted point and horizontal direction, total force; None
-    when the total is below ``min_force`` [N] or the taxels point straight up or down."""
+    (k,) [N]; NaN or ≤ 0 ignored), one per object: each taxel goes to the object whose outline is
+    nearest its position, within ``assign_distance`` [m] (−1: none), and each object's taxels give
+    their force-weighted point and horizontal direction and their total force. The strongest of
+    them, with the others; None when the skin's total is below ``min_force`` [N] or the taxels point
+    straight up or down. One contact for all the taxels, with a tool between two objects, mixed
+    their opposite normals: an elastic object pushed with 1.3 N and an unknown one touched beside
+    it at 0.6 N made one contact of 1.85 N, turned 30° off the push, and F* pushed along it with
+    6.8 N (random layout 9)."""
     forces = np.asarray(forces, dtype=float)
     pressed = np.isfinite(forces) & (forces > 0.0) & np.isfinite(positions).all(axis=1) & np.isfinite(normals).all(axis=1)
-    total = float(forces[pressed].sum())
-    if total < min_force:
+    if float(forces[pressed].sum()) < min_force:
         return None
-    weights = forces[pressed] / total
-    point = weights @ positions[pressed, :2]
-    direction = weights @ normals[pressed, :2]
+    positions, normals, forces = positions[pressed, :2], normals[pressed, :2], forces[pressed]
+    owners = np.array([_owner(objects, point, assign_distance) for point in positions], dtype=int)
+    contacts = [c for c in (_contact_of(positions[owners == i], normals[owners == i], forces[owners == i], int(i))
+                            for i in np.unique(owners)) if c is not None]
+    if not contacts:
+        return None
+    contacts.sort(key=lambda c: -c.force)
+    return replace(contacts[0], others=tuple(contacts[1:]))
+
+
+def _owner(objects: list[ObjectBelief], point: np.ndarray, assign_distance: float) -> int:
+    belief = nearest_object(objects, point, assign_distance)
+    return -1 if belief is None else belief.id
+
+
+def _contact_of(positions: np.ndarray, normals: np.ndarray, forces: np.ndarray, object_id: int) -> Contact | None:
+    """The contact of one object's taxels (positions (k, 2) [m], normals (k, 2), forces (k,) [N] > 0);
+    None when their normals cancel."""
+    total = float(forces.sum())
+    weights = forces / total
+    direction = weights @ normals
     length = float(np.linalg.norm(direction))
     if length < 1e-6:
         return None
-    belief = nearest_object(objects, point, assign_distance)
-    return Contact(point, direction / length, total, -1 if belief is None else belief.id)
+    return Contact(weights @ positions, direction / length, total, object_id)
 
 
 def reading_contact(reading: TaxelReading | None, objects: list[ObjectBelief], assign_distance: float,

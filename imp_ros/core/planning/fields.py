@@ -47,6 +47,8 @@ import numpy as np
 
 from imp_ros.core.planning.belief import ObjectBelief
 
+Push = tuple[np.ndarray, float]  # a push on an operable object: direction n (2,) unit, most along it [N]
+
 
 def attractive_force(tool: np.ndarray, planned: np.ndarray, attraction_gain: float) -> np.ndarray:
     """−∇U_g* = k_g (x* − x) [N] for tool and planned positions [m]."""
@@ -73,7 +75,8 @@ def approach_speed_limit(gap: float | np.ndarray, cruise: float, safe_speed: flo
 
 def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.ndarray, speed_limits: np.ndarray,
                   viscous_gain: float, max_damping: float, touch_force: float,
-                  external: np.ndarray | None = None, walls: np.ndarray | None = None) -> np.ndarray:
+                  external: np.ndarray | None = None, walls: np.ndarray | None = None,
+                  push: Push | None = None) -> np.ndarray:
     """``force`` [N] (the drive of the other fields, before the free-space damping −k_d ẋ, which the
     caller adds once) with the viscous fields of the objects the tool is slowed towards (unknown ones,
     unexplained surface, operable ones not in contact) along ``directions`` n_i (unit, tool → object;
@@ -102,6 +105,9 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
       rest of the drive along n_i, and what was left, the attraction along the cap's edge, pressed the
       tool back into the fixed object it had probed: 1.3–2 N for a second, two more contacts, in a gap
       narrower than the tool between a fixed and an unknown object (random layouts 2 and 12).
+    - ``push`` (n, P): the push on an operable object in contact, along n (unit), stays at most P [N],
+      and its reaction presses the tool towards each neighbour opposite at most with its cap, towards
+      each wall with ``touch_force`` (``push_ceiling``).
 
     Across every n_i, unchanged: passing an object is free."""
     directions = np.asarray(directions, dtype=float).reshape(-1, 2)
@@ -118,8 +124,10 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     bounds = np.minimum(caps, np.abs(along - caps / 2) + caps / 2)  # b_i: C_i − f_i, then f_i, capped at C_i
     bounds -= np.maximum(directions @ external, 0.0)
     walls = np.empty((0, 2)) if walls is None else np.asarray(walls, dtype=float).reshape(-1, 2)
-    drive = project_onto_caps(force, np.concatenate([directions, walls]),
-                              np.concatenate([bounds, wall_bounds(walls, external)]))
+    rows, most = push_ceiling(push, np.concatenate([directions, walls]),
+                              np.concatenate([caps, np.full(len(walls), touch_force)]))
+    drive = project_onto_caps(force, np.concatenate([directions, walls, rows]),
+                              np.concatenate([bounds, wall_bounds(walls, external), most]))
     return drive - ((damping - viscous_gain) * (directions @ tool_velocity)) @ directions
 
 
@@ -162,14 +170,36 @@ def wall_bounds(walls: np.ndarray, external: np.ndarray | None) -> np.ndarray:
     return np.maximum(-(walls @ np.asarray(external, dtype=float)), 0.0)
 
 
-def holding_off(force: np.ndarray, walls: np.ndarray, external: np.ndarray | None = None) -> np.ndarray:
+def push_ceiling(push: Push | None, directions: np.ndarray = np.empty((0, 2)),
+                 caps: np.ndarray = np.empty(0)) -> tuple[np.ndarray, np.ndarray]:
+    """The row (0 or 1, 2) and bound (0 or 1,) [N] that keep a push (n, P) along n at most P, and at
+    most C_i / (−n·n_i) for each neighbour opposite the pushed object (``directions`` n_i (m, 2) unit,
+    n·n_i < 0; ``caps`` C_i [N] (m,), ``limit_towards``'): the pushed object's reaction, −P n, must
+    not press the tool towards it harder than its cap lets the drive. Held back only by the caps
+    tightened by that reaction (``limit_towards``' ``external``), the tool pushed an elastic object
+    with 12.6 N and slid 1 mm past an unknown neighbour at 2.5 cm/s, pressed towards it by 7.6 N,
+    and touched it at 3.7 N (random layout 9)."""
+    if push is None:
+        return np.empty((0, 2)), np.empty(0)
+    direction, most = np.asarray(push[0], dtype=float), float(push[1])
+    opposite = -(np.asarray(directions, dtype=float).reshape(-1, 2) @ direction)
+    facing = opposite > 0.0
+    if facing.any():
+        most = min(most, float((np.asarray(caps, dtype=float)[facing] / opposite[facing]).min()))
+    return direction.reshape(1, 2), np.array([most])
+
+
+def holding_off(force: np.ndarray, walls: np.ndarray, external: np.ndarray | None = None,
+                push: Push | None = None, touch_force: float = 0.0) -> np.ndarray:
     """``force`` [N] (2,) projected onto {F : F·w_j ≤ b_j for every wall} (``walls`` (k, 2) unit, tool →
     each inoperable object within the clearance; b_j of ``wall_bounds``, 0 without ``external`` [N]):
     F* never presses a known inoperable object. Where the repulsion (eq. 27) outweighs the rest of
     the drive this is the drive itself; it cuts only what the caps of ``limit_towards`` or a push
     would otherwise turn into the object."""
     walls = np.asarray(walls, dtype=float).reshape(-1, 2)
-    return project_onto_caps(np.asarray(force, dtype=float), walls, wall_bounds(walls, external))
+    rows, most = push_ceiling(push, walls, np.full(len(walls), touch_force))
+    return project_onto_caps(np.asarray(force, dtype=float), np.concatenate([walls, rows]),
+                             np.concatenate([wall_bounds(walls, external), most]))
 
 
 def project_onto_caps(force: np.ndarray, directions: np.ndarray, bounds: np.ndarray) -> np.ndarray:

@@ -19,8 +19,9 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
 
       F* = k_g (g* − x) − k_d ẋ                                  attraction, viscosity  (eqs. 16, 17, 34)
            with the unknown objects' viscous fields along n_i,    (``fields.limit_towards``, eqs. 21–25)
-             all at once, last, and bounding the total with the contact's measured reaction (held
-             at its peak for ``reaction_hold``: ``_reaction``); an
+             all at once, last, and bounding the total with the contacts' measured reaction (held
+             at its peak for ``reaction_hold``: ``_reaction``; the skin's contact is one per object
+             pressed, ``belief.skin_contact``, and the planner's contact is the strongest); an
              operable object not in contact is met the same way at ``push_speed``, not at cruise
              (its class may be wrong: a fixed object taken for it was hit at 53 N); an unknown object
              the tool is within ``creep_gap`` of and the way to g* does not cross is passed, not
@@ -29,7 +30,9 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
              before the unknown objects' viscous fields, so that a push never drives the tool into
              a neighbour faster than their approach allows,
              the push along n at most ``push_force`` in all and slowed above ``push_speed`` (when the
-             object slips off the tool, what held it back is gone: no lunge); an operable object
+             object slips off the tool, what held it back is gone: no lunge), and never raised by
+             the caps after it, nor so strong that its reaction presses the tool towards a
+             neighbour opposite past that neighbour's cap (``fields.push_ceiling``); an operable object
              that the skin feels pressed with ``push_force`` does not give way enough (an elastic
              one at K Δx = push_force) and is from then on treated as inoperable (``blocking``); so is
              one the tool has not advanced ``PUSH_PROGRESS`` into for ``push_stall_time``. A blocking
@@ -47,7 +50,7 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
   bounded by ``max_force``. A contact with something no object of the list explains is slowed like
   an unknown object at zero gap: pressed with D_max v_safe, not the attraction's 8 N; so is the way
   towards the surface points the skin's proximity sees and no object explains
-  (``belief.unexplained_points``), the nearest in each 30° of bearing (``fields.nearest_per_sector``),
+  (``belief.reading_surface``), the nearest in each 30° of bearing (``fields.nearest_per_sector``),
   at their gap.
 
     Δv  = F* T / m_a                                              eqs. 36–37 over the tick T, virtual mass m_a
@@ -234,11 +237,12 @@ class ReactivePlanner:
         self._advance(tool, time)
         p = self.params
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
-        contact = contact if contact is not None and contact.force >= p.contact_force else None
+        contact = contact if contact is not None and contact.total_force >= p.contact_force else None
         objects = self._widened(self._squeezed(self._with_decisions(objects)), raised)
         by_id = {o.id: o for o in objects}
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
+        reaction = self._reaction(time, contact, by_id)
         discs = _Discs.of(objects)
         gaps = surface_gaps(tool, discs.centres, discs.radii, p.tool_radius)
         marks = [self._inoperable(o) for o in objects]
@@ -256,12 +260,11 @@ class ReactivePlanner:
                                                       probed)
             force = guard_probe(force, tool_velocity, units, approach_speed_limit(
                 gaps_near, cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius), creep,
-                p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force,
-                self._reaction(time, contact))
+                p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force, reaction)
             intent = PERCEIVE
         else:
             force = self._approach_force(tool, tool_velocity, time, goal, local, objects, discs, gaps, clearances,
-                                         _mask(len(objects), inoperable), contact, touched, unexplained)
+                                         _mask(len(objects), inoperable), contact, touched, reaction, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         return PlannerOutput(
@@ -275,13 +278,14 @@ class ReactivePlanner:
             object_id=-1 if contact is None else contact.object_id,
             object_class="" if touched is None else touched.label,
             confidence=math.nan if touched is None else touched.confidence,
-            contact_force=0.0 if contact is None else contact.force,
+            contact_force=0.0 if contact is None else contact.total_force,
         )
 
-    def _reaction(self, time: float, contact: Contact | None) -> np.ndarray | None:
+    def _reaction(self, time: float, contact: Contact | None, by_id: dict[int, ObjectBelief]) -> np.ndarray | None:
         """F_ext [N] (2,), the environment's measured push on the tool, as the caps and walls take it:
-        of the strongest contact of the last ``reaction_hold`` s while the contact lasts (None without
-        one; a lost contact forgets it). The skin's force dips by up to 40 % for a frame as the contact
+        −Σ f_j n_j over the contact with each object pressed (``belief.skin_contact``), the strongest
+        of the last ``reaction_hold`` s while the contact lasts (None without one; a lost contact
+        forgets it). The skin's force dips by up to 40 % for a frame as the contact
         moves between taxels; taken as it came, a dip loosened the cap towards an unknown neighbour
         for a tick, and F*, pushing an elastic object with 5 N, pressed the tool onto the fixed
         object beside it at 4.7 N (random layout 46). The same vector bounds the walls (a cap and a
@@ -293,7 +297,8 @@ class ReactivePlanner:
             self._reactions.clear()
             return None
         if not self._reactions or self._reactions[-1][0] != time:
-            self._reactions.append((time, -contact.force * contact.direction))
+            pushed = [c for c in (contact, *contact.others) if not self._unpushed(by_id.get(c.object_id))]
+            self._reactions.append((time, -sum((c.force * c.direction for c in pushed), np.zeros(2))))
         while self._reactions[0][0] < time - self.params.reaction_hold - 1e-9:
             self._reactions.popleft()
         return max(self._reactions, key=lambda entry: float(entry[1] @ entry[1]))[1]
@@ -348,6 +353,10 @@ class ReactivePlanner:
         force = self.params.squeeze_force
         return [replace(o, radius=o.radius - min(force / o.stiffness, MAX_SQUEEZE * o.radius))
                 if o.id in self.blocking and o.label == "elastic" and o.stiffness > 0.0 else o for o in objects]
+
+    def _unpushed(self, belief: ObjectBelief | None) -> bool:
+        """Whether the planner never pushes ``belief`` (fixed, or not understood); False for None."""
+        return belief is not None and (belief.inoperable or belief.id in self.not_understood)
 
     def _inoperable(self, belief: ObjectBelief) -> bool:
         return belief.inoperable or belief.id in self.not_understood or belief.id in self.blocking
@@ -418,13 +427,15 @@ class ReactivePlanner:
     def _approach_force(self, tool: np.ndarray, tool_velocity: np.ndarray, time: float, goal: np.ndarray,
                         local: np.ndarray, objects: list[ObjectBelief], discs: _Discs, gaps: np.ndarray,
                         clearances: np.ndarray, inoperable: np.ndarray, contact: Contact | None,
-                        touched: ObjectBelief | None, unexplained: np.ndarray | None) -> np.ndarray:
+                        touched: ObjectBelief | None, reaction: np.ndarray | None,
+                        unexplained: np.ndarray | None) -> np.ndarray:
         """F* of the intent s_p (module docstring) at ``time`` [s]; ``gaps`` [m] from the tool's surface to
         each object, ``clearances`` [m] kept from each (``_clearances``), ``inoperable`` whether each is
         (the touched object may become so here: ``blocking``)."""
         p = self.params
         cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
         drive = attractive_force(tool, local, p.attraction_gain)
+        push = None  # (n, the push along it) of a push under way (``fields.push_ceiling``)
         if touched is not None and touched.operable and contact.force >= p.push_force:
             self.blocking.add(touched.id)
         if touched is not None and touched.operable and touched.id not in self.blocking:
@@ -447,6 +458,7 @@ class ReactivePlanner:
             along, speed = float(drive @ n), float(tool_velocity @ n)
             cut = min(along, p.push_force) - p.max_damping * max(0.0, speed - p.push_speed)
             drive = drive + (cut - along) * n
+            push = (n, cut)
         elif contact is None or touched is not None:  # lost, or on an object not pushed: the push is over
             self._push = None  # (a contact no object explains, the track dropped for a tick, keeps it)
         # the objects within ε, nearest first: the viscous fields of the unknown ones and of the operable ones
@@ -477,20 +489,20 @@ class ReactivePlanner:
             passed = slowed[creeping]
             crossed = discs_crossed(tool, local, discs.centres[passed], discs.radii[passed] + p.tool_radius)
             walls = np.vstack([walls, units[creeping][~crossed]])
-        if contact is not None and touched is None:  # something the object list does not explain
-            directions.append(contact.direction[None, :])
-            limits.append(np.array([p.safe_speed]))
+        known = {o.id for o in objects}  # a contact with something the object list does not explain:
+        unexplained_contacts = [c.direction for c in ((contact, *contact.others) if contact is not None else ())
+                                if c.object_id not in known]
+        if unexplained_contacts:
+            directions.append(np.array(unexplained_contacts))
+            limits.append(np.full(len(unexplained_contacts), p.safe_speed))
         if unexplained is not None and len(unexplained):
             sectors, sector_gaps = nearest_per_sector(tool, unexplained, p.tool_radius, p.energy_radius)
             directions.append(sectors)
             limits.append(approach_speed_limit(sector_gaps, cruise, p.safe_speed, p.approach_deceleration, p.creep_gap))
         directions = np.concatenate(directions)
-        reaction = self._reaction(time, contact)
-        if touched is not None and (touched.inoperable or touched.id in self.not_understood):
-            reaction = None  # a fixed object's reaction is the tool's own push, returned (``_reaction``)
         if len(directions):
             drive = limit_towards(drive, tool_velocity, directions, np.concatenate(limits), p.viscous_gain,
-                                  p.max_damping, p.touch_force, reaction, walls)
+                                  p.max_damping, p.touch_force, reaction, walls, push)
         elif len(walls):
-            drive = holding_off(drive, walls, reaction)
+            drive = holding_off(drive, walls, reaction, push, p.touch_force)
         return drive + viscous_force(tool_velocity, p.viscous_gain)
