@@ -178,7 +178,10 @@ def push_ceiling(push: Push | None, directions: np.ndarray = np.empty((0, 2)),
     not press the tool towards it harder than its cap lets the drive. Held back only by the caps
     tightened by that reaction (``limit_towards``' ``external``), the tool pushed an elastic object
     with 12.6 N and slid 1 mm past an unknown neighbour at 2.5 cm/s, pressed towards it by 7.6 N,
-    and touched it at 3.7 N (random layout 9)."""
+    and touched it at 3.7 N (random layout 9); pressed by an elastic object's reaction into the
+    fixed one it slid past 1.2 mm off at 6 cm/s, it touched that again at 7.3 N (random layout 12).
+    The walls bound the push with ``touch_force`` (``limit_towards``' ``walls``, within the clearance:
+    taken only within the creep gap, layouts 12 and 42 touched their fixed object twice)."""
     if push is None:
         return np.empty((0, 2)), np.empty(0)
     direction, most = np.asarray(push[0], dtype=float), float(push[1])
