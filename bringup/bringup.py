@@ -39,6 +39,17 @@ READY_TIMEOUT = 60.0  # s of wall time for the nodes before a start_when_ready o
 GRAPH_FILE = REPO / "bringup" / "graph.yaml"  # the default node set
 
 
+def realtime_factor(text: str) -> float:
+    """``--realtime-factor``: sim seconds per wall second, 0.05..1 (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.05 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text} is not between 0.05 and 1 (sim seconds per wall second)")
+    return value
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """Command-line arguments."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -48,11 +59,17 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--graph", type=Path, default=GRAPH_FILE, help="node set")
     parser.add_argument("--mode", choices=("impedance", "admittance"), default="impedance", help="control mode")
     parser.add_argument("--fast", action="store_true", help="lock-step on sim time, as fast as the machine goes")
+    parser.add_argument("--realtime-factor", type=realtime_factor, default=1.0, metavar="R",
+                        help="real time paced at R sim seconds per wall second (0.05..1), for a machine that "
+                             "cannot keep the graph's rates in real time")
     parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
     parser.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     parser.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
                         help="extra parameter override, repeatable")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.fast and args.realtime_factor != 1.0:
+        parser.error("--realtime-factor paces a real-time run; --fast is lock-step: choose one")
+    return args
 
 
 def load_graph(path: Path, lockstep: bool = False) -> list[NodeSpec]:
@@ -84,8 +101,9 @@ def apply_overrides(specs: list[NodeSpec], args: argparse.Namespace, scenario: S
     skin_port = free_udp_port()
     run = {
         "fake_hardware": {"scenario": scenario.source, "realtime": not args.fast, "gui": args.gui,
-                          "skin_port": skin_port},
-        "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast},
+                          "skin_port": skin_port, "realtime_factor": args.realtime_factor},
+        "controller": {"mode": args.mode, "table_height": scenario.table.height, "lockstep": args.fast,
+                       "realtime_factor": args.realtime_factor},
         "planner": {"scenario": scenario.source, "mode": args.mode},
         "understanding": {"table_height": scenario.table.height},
         # the fake hardware sends each frame with its instant's state: no least latency
@@ -255,7 +273,8 @@ def main(argv: list[str]) -> int:
     signal.signal(signal.SIGINT, _raise_interrupted)
     signal.signal(signal.SIGTERM, _raise_interrupted)
     print(f"[bringup] scenario {scenario.source}: {len(scenario.objects)} objects, {len(scenario.targets)} targets, "
-          f"mode {args.mode}, {'lock-step' if args.fast else 'real time'}", flush=True)
+          f"mode {args.mode}, {'lock-step' if args.fast else 'real time'}"
+          f"{f' paced at {args.realtime_factor:g}' if args.realtime_factor != 1.0 else ''}", flush=True)
     env = node_environment()
     processes: list[NodeProcess] = []
     try:

@@ -16,5 +16,6 @@ controller:
     lockstep: false             # wait for the planner at each of its ticks (set with fake_hardware realtime: false)
     planner_period: 0.01        # s
     lockstep_timeout: 0.5       # s wall
+    realtime_factor: 1.0        # robot s per wall s of the joint states (1 on a robot; the fake hardware's, for the latency)
     react_on_command: true      # real time: a fresh planner command runs the cycle at once on the latest state
     react_max_state_age: 0.003  # s wall, ... if that state came at most this long ago

@@ -5,6 +5,8 @@ fake_hardware:
     physics_rate: 1000.0        # Hz
     state_rate: 500.0           # Hz, /joint_states and /clock; divides physics_rate
     realtime: true              # pace to the wall clock; false: lock-step, as fast as the graph goes
+    realtime_factor: 1.0        # real time: sim s per wall s, 0.05..1 (the bringup's --realtime-factor sets it here
+                                # and on the controller)
     lockstep_timeout: 0.5       # s wall, re-publish the state if no command answers it
     lockstep_speed_limit: 0.0   # lock-step: at most this × real time (0: none; correctness does not need it, see docs/BENCHMARKS.md)
     command_timeout: 0.05       # s sim, brakes engage without a fresh command

@@ -48,6 +48,13 @@ def robot(config: RobotConfig) -> RobotModel:
     return RobotModel(config.tool)
 
 
+# Real-time graph tests pace the fake hardware (and the controller's latency) at this many sim seconds
+# per wall second. This machine kind needed ~4 cores per sim second for the full graph at its rates on
+# 2026-12-20 (docs/BENCHMARKS.md, session 13: ~0.3 ms of CPU per rclpy message), 1.3 at 0.25; on a
+# machine that keeps real time, IMP_TEST_REALTIME_FACTOR=1 runs them unpaced.
+REALTIME_FACTOR = float(os.environ.get("IMP_TEST_REALTIME_FACTOR", "0.25"))
+
+
 def node_spec(name: str, **overrides: object) -> NodeSpec:
     """The spec of a graph node with its config/<name>.yaml and ``overrides``."""
     return NodeSpec(name=name, module=f"imp_ros.nodes.{name}", param_files=[str(REPO / "config" / f"{name}.yaml")],
@@ -89,6 +96,29 @@ def graph() -> Iterator[Graph]:
         nodes.stop()
 
 
+_executors: dict[object, object] = {}  # a test node → the EventsExecutor that spins it (spin_once)
+
+
+def spin_once(node, timeout_sec: float) -> None:
+    """Handle one callback of the test's ``node``, waiting at most ``timeout_sec`` [s], on an
+    EventsExecutor of its own. ``rclpy.spin_once`` builds a SingleThreadedExecutor's wait set on every
+    call: ~1 ms a message on a slow machine of this kind (2026-12-20), 2.5× the EventsExecutor, and a
+    test watching /joint_states at 500 Hz with it took a core from the graph it watched."""
+    from rclpy.experimental import EventsExecutor
+
+    executor = _executors.get(node)
+    if executor is None:
+        executor = _executors[node] = EventsExecutor()
+        executor.add_node(node)
+    executor.spin_once(timeout_sec=timeout_sec)
+
+
+def stop_spinning() -> None:
+    """Shut down the executors ``spin_once`` made (before the nodes and the rclpy context go)."""
+    while _executors:
+        _executors.popitem()[1].shutdown()
+
+
 @contextmanager
 def ros_participant(make: Callable[[], object]) -> Iterator[object]:
     """An rclpy context and the test's own participant ``make()`` (it holds its rclpy node as ``.node``),
@@ -100,6 +130,7 @@ def ros_participant(make: Callable[[], object]) -> Iterator[object]:
     try:
         yield participant
     finally:
+        stop_spinning()
         participant.node.destroy_node()
         rclpy.try_shutdown()
 

@@ -11,8 +11,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import rclpy
-from conftest import Graph, node_spec, ros_participant, wait_until
+from conftest import spin_once, Graph, node_spec, ros_participant, wait_until
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -46,9 +45,9 @@ class Arm:
     def spin(self, seconds: float = 0.0) -> None:
         """Handle what has arrived, for at least ``seconds`` of wall time."""
         deadline = time.monotonic() + seconds
-        rclpy.spin_once(self.node, timeout_sec=0.0)
+        spin_once(self.node, timeout_sec=0.0)
         while time.monotonic() < deadline:
-            rclpy.spin_once(self.node, timeout_sec=0.005)
+            spin_once(self.node, timeout_sec=0.005)
 
     def send_state(self) -> None:
         state = JointState(name=list(self.robot.joint_names), position=self.q.tolist(), velocity=[0.0] * self.robot.dof)

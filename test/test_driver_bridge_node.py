@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-from conftest import Graph, node_spec, wait_until
+from conftest import spin_once, stop_spinning, Graph, node_spec, wait_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from imp_msgs.msg import TaxelArray
 from rclpy.node import Node
@@ -101,7 +101,7 @@ class Skin:
             if frames and time.monotonic() - self._last_frame >= 0.005:
                 self._last_frame = time.monotonic()
                 self.send(self.frame())
-            rclpy.spin_once(self.node, timeout_sec=0.001)
+            spin_once(self.node, timeout_sec=0.001)
 
     def tare(self) -> Trigger.Response:
         """Call ~/tare while pumping frames."""
@@ -136,6 +136,7 @@ def ros() -> Iterator[None]:
     try:
         yield
     finally:
+        stop_spinning()
         rclpy.try_shutdown()
 
 
@@ -189,7 +190,9 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
         assert len(skin.taxels) > received + 50, "the stream goes on after the bad frames"
         for msg in skin.recent_fresh(20):
             skin.check_fresh(msg)
-        wait_until(lambda: skin.level == DiagnosticStatus.OK, 5, lambda: skin.pump(0.05), "diagnostics OK again")
+        # a period is OK once it has no new error: on a slow machine the test's own pump now and then
+        # stamps a joint state too late for a frame (no_joint_state), so give it a few periods
+        wait_until(lambda: skin.level == DiagnosticStatus.OK, 15, lambda: skin.pump(0.05), "diagnostics OK again")
         latency_p99 = float(skin.diagnostics["latency_p99_ms"])
 
         wait_until(lambda: skin.taxels[-1].stale, 3, lambda: skin.pump(0.05, frames=False), "a stale TaxelArray")

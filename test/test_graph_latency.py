@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import REALTIME_FACTOR
 
 from imp_ros.bag.reader import read_topic
 
@@ -24,11 +25,13 @@ STAMP_ERROR_MS = 1.0  # ms, bound on the driver bridge's error in a frame's sens
 def real_time_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The bag of one real-time run of movable_on_line, shared by the tests of this module."""
     run = tmp_path_factory.mktemp("latency") / "run"
-    # Real time (no --fast): the latency is wall time. The tool meets the cylinder ~3 s into the run;
-    # the run ends when the target is reached or at the wall-clock limit, whichever comes first.
+    # Real time (no --fast), paced at REALTIME_FACTOR: the latency is wall time. The tool meets the
+    # cylinder ~3 s of sim time into the run; the run ends when the target is reached or at the wall-clock
+    # limit (10 s of sim time), whichever comes first.
     result = subprocess.run([sys.executable, str(REPO / "bringup" / "bringup.py"), "--scenario", "movable_on_line",
-                             "--record", str(run), "--no-plot", "--timeout", "30"],
-                            capture_output=True, text=True, timeout=120)
+                             "--record", str(run), "--no-plot", "--timeout", f"{10.0 / REALTIME_FACTOR:.0f}",
+                             "--realtime-factor", str(REALTIME_FACTOR)],
+                            capture_output=True, text=True, timeout=60 + 10.0 / REALTIME_FACTOR)
     bag = run / "bag"
     assert bag.exists(), result.stdout[-3000:] + result.stderr[-3000:]
     return bag

@@ -10,8 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
-from conftest import Graph, node_spec, ros_participant, wait_until
+from conftest import REALTIME_FACTOR, Graph, node_spec, ros_participant, spin_once, wait_until
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -57,7 +56,7 @@ class Probe:
         """Handle what arrived for ``seconds`` of wall time."""
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
-            rclpy.spin_once(self.node, timeout_sec=0.01)
+            spin_once(self.node, timeout_sec=0.01)
 
     @property
     def sim_time(self) -> float:
@@ -73,8 +72,9 @@ def probe() -> Iterator[Probe]:
 
 
 def _start_moving_graph(graph: Graph, probe: Probe, lockstep: bool) -> None:
-    graph.start(node_spec("fake_hardware", realtime=not lockstep))
-    graph.start(node_spec("controller", lockstep=lockstep))
+    paced = {} if lockstep else {"realtime_factor": REALTIME_FACTOR}
+    graph.start(node_spec("fake_hardware", realtime=not lockstep, **paced))
+    graph.start(node_spec("controller", lockstep=lockstep, **paced))
     graph.start(node_spec("planner", frame_period=0.0))  # no skin here: it ticks on the joint states
     wait_until(lambda: probe.last_force_stamp > 1.0 and bool(probe.speeds) and probe.speeds[-1][1] > 0.03, 60, probe.spin,
                "the tool to cruise under planner commands")
@@ -100,8 +100,8 @@ def test_watchdog_holds_the_arm_when_the_planner_is_killed(graph: Graph, probe: 
 
 
 def test_nan_commands_are_refused_and_counted(graph: Graph, probe: Probe) -> None:
-    graph.start(node_spec("fake_hardware"))
-    graph.start(node_spec("controller"))
+    graph.start(node_spec("fake_hardware", realtime_factor=REALTIME_FACTOR))
+    graph.start(node_spec("controller", realtime_factor=REALTIME_FACTOR))
     wait_until(lambda: len(probe.speeds) > 100, 60, probe.spin, "joint states")
     wait_until(lambda: "controller" in probe.diagnostics, 10, probe.spin, "controller diagnostics")
     bad = WrenchStamped()

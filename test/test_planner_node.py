@@ -13,8 +13,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import rclpy
-from conftest import Graph, node_spec, ros_participant, wait_until
+from conftest import spin_once, Graph, node_spec, ros_participant, wait_until
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from imp_msgs.msg import MotionIntent, TaxelArray
@@ -92,9 +91,9 @@ class Hardware:
     def spin(self, seconds: float = 0.0) -> None:
         """Handle what has arrived, for at least ``seconds`` of wall time."""
         deadline = time.monotonic() + seconds
-        rclpy.spin_once(self.node, timeout_sec=0.0)
+        spin_once(self.node, timeout_sec=0.0)
         while time.monotonic() < deadline:
-            rclpy.spin_once(self.node, timeout_sec=0.001)
+            spin_once(self.node, timeout_sec=0.001)
 
     def run(self, start: float, seconds: float, skip_frames: set[int] = frozenset(),
             no_joint_state: set[int] = frozenset()) -> None:

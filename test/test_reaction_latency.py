@@ -30,6 +30,30 @@ def test_clock_offset_forgets_after_its_window_so_it_follows_a_slewing_clock() -
     assert offset.offset == pytest.approx(EPOCH + 0.0015)
 
 
+def test_on_a_paced_fake_hardware_the_offset_maps_robot_time_at_its_rate() -> None:
+    """Paced at r = 0.4 (realtime_factor), the state of stamp t is computed at EPOCH + t / 0.4."""
+    offset = ClockOffset(rate=0.4)
+    for i, delay in enumerate([0.0009, 0.0003, 0.0021]):
+        stamp = i * 0.002
+        offset.update(stamp, EPOCH + stamp / 0.4 + delay)
+    assert offset.offset == pytest.approx(EPOCH + 0.0003)  # the least wall delay, as at r = 1
+    assert offset.to_robot_time(EPOCH + 1.0003) == pytest.approx(0.4)
+    with pytest.raises(ValueError, match="rate"):
+        ClockOffset(rate=0.0)
+
+
+def test_on_a_paced_fake_hardware_the_latency_is_read_on_the_wall_clock() -> None:
+    """At r = 0.5 a 2 ms robot-time segment took 4 ms of wall time."""
+    latency = ReactionLatency(rate=0.5)
+    latency.on_tick(1.0, 0.995)
+    latency.on_command(1.0, 1.002, 1.0026)
+    summary = latency.summary()
+    assert summary["latency_median_ms"] == pytest.approx(15.2)
+    assert summary["latency_tick_to_state_median_ms"] == pytest.approx(4.0)
+    with pytest.raises(ValueError, match="rate"):
+        ReactionLatency(rate=math.nan)
+
+
 def test_clock_offset_ignores_a_non_finite_stamp() -> None:
     offset = ClockOffset()
     offset.update(1.0, EPOCH + 1.0002)

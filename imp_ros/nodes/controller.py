@@ -17,7 +17,9 @@ instant of a skin contact to the first command computed from the planner tick th
 (imp_ros/core/control/reaction_latency.py, where the clocks and the reading's error are written):
 /planner/intent gives each tick's contact stamp (``contact_stamp``, keyed by the tick's header
 stamp, the same as its /planner/force), and the joint states' receipt times map robot time onto the
-monotonic clock. /diagnostics carries its median, p99, count and segments (``latency_*``).
+monotonic clock (at ``realtime_factor`` robot seconds per wall second: 1 on a robot, the fake
+hardware's own factor when it is paced slower). /diagnostics carries its median, p99, count and
+segments (``latency_*``), in wall time.
 """
 
 from __future__ import annotations
@@ -61,6 +63,8 @@ PARAMS = [
     Param("lockstep", False, "wait at each planner tick for the planner's command for the same state"),
     Param("planner_period", 0.01, "planner tick period [s] (lock-step waits on its multiples)", 0.001, 1.0),
     Param("lockstep_timeout", 0.5, "wall time [s] after which a silent planner is no longer waited for", 0.01, 10.0),
+    Param("realtime_factor", 1.0, "real time: robot seconds per wall second of the joint states' clock (1 on a "
+          "robot; the fake hardware's realtime_factor), for the reaction latency", 0.05, 1.0),
     Param("react_on_command", True, "real time: run the cycle on the latest state as soon as a planner command comes"),
     Param("react_max_state_age", 0.003, "real time: the latest state's greatest age [s, wall] for that cycle", 0.0, 0.1),
 ]
@@ -95,8 +99,8 @@ class ControllerNode(Node):
         self.measure_latency = not p["lockstep"]  # in lock-step, sim time is not paced to the wall clock
         if self.measure_latency:
             self.create_subscription(MotionIntent, "/planner/intent", self.on_intent, 10)
-        self.clock_offset = ClockOffset()
-        self.latency = ReactionLatency()
+        self.clock_offset = ClockOffset(rate=p["realtime_factor"])
+        self.latency = ReactionLatency(rate=p["realtime_factor"])
         self.command_tick = -math.inf  # s, header stamp of the planner tick of the F* / Δv in use
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self.check_pending, clock=steady)

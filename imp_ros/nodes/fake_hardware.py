@@ -8,7 +8,10 @@ commands on /joint_command (sensor_msgs/JointState, stamped with the state they 
 Stands in for the TacSuit skin controller too: at ``skin_rate`` it senses the simulated skin
 (imp_ros.sim.skin) and sends the frames of the wire protocol (docs/tacsuit_protocol.md) over UDP
 to ``skin_host:skin_port``, stamped with the device's own clock, as the real controller would.
-Paced to the wall clock by default; with ``realtime: false`` it steps in lock-step: each state
+Paced to the wall clock by default, or to ``realtime_factor`` sim seconds per wall second below 1, for
+a machine that cannot keep the graph's message rates in real time (the controller is then given the
+same factor for its latency, imp_ros/core/control/reaction_latency.py); with ``realtime: false`` it
+steps in lock-step: each state
 waits for the command that answers it, so a run never depends on the machine's load. The nodes
 outside that loop rely on two facts of this node (imp_ros/core/lockstep.py): skin frame s (from 0)
 is sensed at sim time (s + 1) / skin_rate, and it is sent right after the first state at or past
@@ -50,6 +53,8 @@ PARAMS = [
     Param("state_rate", 500.0, "rate of /joint_states [Hz]; divides physics_rate", 50.0, 2000.0),
     Param("clock_rate", 100.0, "rate of /clock [Hz]; divides state_rate (above it: with every state)", 10.0, 2000.0),
     Param("realtime", True, "pace to the wall clock; false: lock-step with the controller, as fast as it goes"),
+    Param("realtime_factor", 1.0, "real time: sim seconds per wall second (below 1: slower than the wall "
+          "clock, for a machine that cannot keep the graph's rates)", 0.05, 1.0),
     Param("lockstep_timeout", 0.5, "wall time [s] to wait for a command before re-publishing the state", 0.01, 10.0),
     Param("lockstep_speed_limit", 0.0, "lock-step: at most this many times real time (0: no limit)", 0.0, 100.0),
     Param("command_timeout", 0.05, "sim time [s] without a fresh command before the brakes engage", 0.001, 1.0),
@@ -85,6 +90,7 @@ class FakeHardware(Node):
         self.p = p
         self.steps_per_state = int(round(steps))
         self.state_period = 1.0 / p["state_rate"]
+        self.wall_period = self.state_period / p["realtime_factor"]  # real time: wall seconds per state
         config = load_robot_config()
         scenario = load_scenario(paths.scenario_path(p["scenario"]), config.reach)
         robot = RobotModel(config.tool)
@@ -162,9 +168,10 @@ class FakeHardware(Node):
                 diagnostics(stamp, "fake_hardware", DiagnosticStatus.OK, "running",
                             {"sim_time": round(self.sim_time, 3), "rejected_commands": self.rejected,
                              "brake_cycles": self.brake_cycles, "startup_brake_cycles": self.startup_brake_cycles,
-                             "realtime": self.p["realtime"],
+                             "realtime": self.p["realtime"], "realtime_factor": self.p["realtime_factor"],
                              "overruns": self.overruns, "wall_time": round(time.monotonic() - self.wall_start, 3),
-                             "wall_epoch": round(self.wall_start, 6),  # monotonic [s] of sim time 0 (real time)
+                             "wall_epoch": round(self.wall_start, 6),  # monotonic [s] of sim time 0 (real time:
+                             # sim time t at wall_epoch + t / realtime_factor)
                              **self.skin_diagnostics()})
             )
 
@@ -268,9 +275,9 @@ class FakeHardware(Node):
         while running():
             self.publish_state()
             if self.p["realtime"]:
-                deadline = start + (self.index + 1) * self.state_period
-                if time.monotonic() - deadline > self.state_period:
-                    self.overruns += 1  # more than one period behind the wall clock
+                deadline = start + (self.index + 1) * self.wall_period
+                if time.monotonic() - deadline > self.wall_period:
+                    self.overruns += 1  # more than one period behind the (paced) wall clock
                 spin_until(executor, deadline)
             else:
                 self.wait_for_answer(executor)

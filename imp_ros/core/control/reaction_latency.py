@@ -44,6 +44,12 @@ robot:
   the system clock (NTP: ≤ 500 ppm). Read against the system clock directly (L = now − t_c with
   both on CLOCK_REALTIME) the same measurement has no d_min bias but the bridge's stamp error only.
 
+- fake hardware paced slower than the wall clock (its ``realtime_factor`` r < 1, on a machine that
+  cannot keep the graph's rates in real time): the state of stamp t is computed at E + t / r. Given
+  the same r (robot seconds per wall second), the offset is that of wall(t) = t / r + o, and every
+  segment is read on the wall clock (robot-time differences / r): L stays the wall time from the
+  sensing instant to the command, now at r times the graph's message rates.
+
 Either way the other error is the bridge's stamp error, the mapped sensing stamp against the true
 sensing instant (0.1–0.2 ms max in the graph, docs/BENCHMARKS.md).
 """
@@ -58,21 +64,29 @@ import numpy as np
 SEGMENTS = ("sensed_to_tick", "tick_to_state", "state_to_command")
 
 
+def _check_rate(rate: float) -> float:
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise ValueError(f"need a finite rate > 0 (robot seconds per wall second), got {rate}")
+    return rate
+
+
 class ClockOffset:
-    """Offset o [s] of a monotonic clock from robot time: the least ``received − stamp`` over the last
+    """Offset o [s] of a monotonic clock from robot time running at ``rate`` robot seconds per monotonic
+    second (1 but on a paced fake hardware): the least ``received − stamp / rate`` over the last
     ``window`` [s] of the monotonic clock, kept as the minima of ``bucket`` [s] long buckets (so the
     envelope forgets: a clock that slews is followed)."""
 
-    def __init__(self, window: float = 2.0, bucket: float = 0.5) -> None:
+    def __init__(self, window: float = 2.0, bucket: float = 0.5, rate: float = 1.0) -> None:
         if not (bucket > 0.0 and window >= bucket):
             raise ValueError(f"need 0 < bucket ≤ window, got bucket {bucket} s, window {window} s")
+        self.rate = _check_rate(rate)
         self.bucket = bucket
         self._buckets: deque[tuple[int, float]] = deque(maxlen=int(math.ceil(window / bucket)) + 1)
         self.offset = math.nan
 
     def update(self, stamp: float, received: float) -> None:
         """One message stamped ``stamp`` [s, robot time] received at ``received`` [s, monotonic]."""
-        delay = received - stamp
+        delay = received - stamp / self.rate
         if not math.isfinite(delay):
             return
         index = int(received // self.bucket)
@@ -85,7 +99,7 @@ class ClockOffset:
 
     def to_robot_time(self, wall: float) -> float:
         """The robot time [s] of monotonic instant ``wall`` [s] (NaN before the first update)."""
-        return wall - self.offset
+        return (wall - self.offset) * self.rate
 
 
 def latency_segments(contact_stamp: float, tick_stamp: float, state_stamp: float,
@@ -99,12 +113,14 @@ def latency_segments(contact_stamp: float, tick_stamp: float, state_stamp: float
 class ReactionLatency:
     """Joins, per planner tick (keyed by its stamp t_p), the sensing stamp behind its F* and the first
     command computed from it; keeps the last ``window`` reactions' segments. Either side may come
-    first; at most ``pending`` unmatched ticks of each side are kept (the oldest go)."""
+    first; at most ``pending`` unmatched ticks of each side are kept (the oldest go). Robot time runs at
+    ``rate`` robot seconds per wall second (``ClockOffset``); the segments are kept in wall seconds."""
 
-    def __init__(self, window: int = 10000, pending: int = 64) -> None:
+    def __init__(self, window: int = 10000, pending: int = 64, rate: float = 1.0) -> None:
         self._contacts: dict[float, float] = {}  # t_p → t_c
         self._commands: dict[float, tuple[float, float]] = {}  # t_p → (t_s, w_cmd − o)
         self._pending = pending
+        self.rate = _check_rate(rate)
         self._last_commanded_tick = -math.inf
         self.samples: deque[tuple[float, float, float]] = deque(maxlen=window)
         self.count = 0  # reactions measured since the start
@@ -133,7 +149,7 @@ class ReactionLatency:
             self._add(contact, tick_stamp, state_stamp, command_time)
 
     def _add(self, contact: float, tick: float, state: float, command_time: float) -> None:
-        self.samples.append(latency_segments(contact, tick, state, command_time))
+        self.samples.append(tuple(segment / self.rate for segment in latency_segments(contact, tick, state, command_time)))
         self.count += 1
 
     def summary(self) -> dict[str, float]:
