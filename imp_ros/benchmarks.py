@@ -172,17 +172,24 @@ def bench_understanding() -> None:
         print(f"understanding: {name}: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items()))
 
 
-def bench_graph(scenario: str = "default") -> None:
-    """Run a scenario in real time through the bringup and read the nodes' own timing from the bag."""
+def _bringup_real_time(scenario: str, run: Path, timeout: float, realtime_factor: float) -> subprocess.CompletedProcess:
+    """One real-time bringup run (paced at ``realtime_factor``), recorded to ``run``, output discarded."""
+    return subprocess.run([sys.executable, str(repo_root() / "bringup" / "bringup.py"), "--scenario", scenario,
+                           "--record", str(run), "--no-plot", "--timeout", str(timeout / realtime_factor),
+                           "--realtime-factor", str(realtime_factor)], check=False,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def bench_graph(scenario: str = "default", realtime_factor: float = 1.0) -> None:
+    """Run a scenario in real time (paced at ``realtime_factor``) through the bringup and read the nodes'
+    own timing from the bag."""
     from imp_ros.bag.reader import joint_states_arrays, read_topic
 
     with tempfile.TemporaryDirectory() as folder:
         run = Path(folder) / "run"
         wall = time.monotonic()
         cpu_before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        subprocess.run([sys.executable, str(repo_root() / "bringup" / "bringup.py"), "--scenario", scenario,
-                        "--record", str(run), "--no-plot", "--timeout", "300"], check=False,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _bringup_real_time(scenario, run, 300.0, realtime_factor)
         wall = time.monotonic() - wall
         cpu_after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = (cpu_after.ru_utime - cpu_before.ru_utime) + (cpu_after.ru_stime - cpu_before.ru_stime)
@@ -202,7 +209,7 @@ def bench_graph(scenario: str = "default") -> None:
           f"{planner.get('compute_p99_ms')} ms; controller cycle p99 {controller.get('compute_p99_ms')} ms")
     sim, fh_wall = float(hardware.get("sim_time", "nan")), float(hardware.get("wall_time", "nan"))
     steady = _steady_counts(history.get("fake_hardware", []), ("overruns", "brake_cycles"))
-    print(f"graph: fake hardware sim/wall {sim / fh_wall:.3f}; from 2 s to the shutdown: overruns {steady['overruns']}, "
+    print(f"graph: fake hardware sim/wall {sim / fh_wall:.3f} (paced at {realtime_factor:g}); from 2 s to the shutdown: overruns {steady['overruns']}, "
           f"brake cycles {steady['brake_cycles']} (whole run: {hardware.get('overruns')}, {hardware.get('brake_cycles')}); "
           f"run wall time {wall:.1f} s, CPU {cpu / wall:.2f} cores")
     settled = np.abs(stamp_errors[stamp_errors.size // 4:]) * 1e3
@@ -230,21 +237,20 @@ def _diagnostics_history(bag: Path) -> dict[str, list[dict[str, str]]]:
 
 
 def bench_latency(scenarios: tuple[str, ...] = ("fixed_on_line", "movable_on_line", "elastic_on_line"),
-                  skin_period: float = 0.005, timeout: float = 45.0) -> None:
+                  skin_period: float = 0.005, timeout: float = 45.0, realtime_factor: float = 1.0) -> None:
     """End-to-end reaction latency in the real-time graph (not lock-step): the controller's own reading
     (imp_ros/core/control/reaction_latency.py) over every planner tick with a contact, its segments, and
     the same corrected for its two known errors: d_min, the least joint-state delay its clock mapping
     leaves out (its offset against the fake hardware's pacing epoch), and the bridge's stamp error (a
     contact's stamp against its true sensing instant, a multiple of ``skin_period`` [s] in sim time).
-    Each run ends when its targets are reached or after ``timeout`` [s] of wall time."""
+    Each run ends when its targets are reached or after ``timeout`` / ``realtime_factor`` [s] of wall time
+    (the fake hardware paced at that factor; the controller reads the latency in wall time still)."""
     from imp_ros.bag.reader import read_topic
 
     for scenario in scenarios:
         with tempfile.TemporaryDirectory() as folder:
             run = Path(folder) / "run"
-            result = subprocess.run([sys.executable, str(repo_root() / "bringup" / "bringup.py"), "--scenario", scenario,
-                                     "--record", str(run), "--no-plot", "--timeout", str(timeout)], check=False,
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            result = _bringup_real_time(scenario, run, timeout, realtime_factor)
             history = _diagnostics_history(run / "bag")
             stamps = np.array([m.contact_stamp.sec + m.contact_stamp.nanosec * 1e-9
                                for _, m in read_topic(run / "bag", "/planner/intent")])
@@ -256,7 +262,7 @@ def bench_latency(scenarios: tuple[str, ...] = ("fixed_on_line", "movable_on_lin
         bias_ms = d_min_ms + stamp_error_ms
         steady = _steady_counts(history.get("fake_hardware", []), ("overruns", "brake_cycles"))
         median, p99 = float(controller.get("latency_median_ms", "nan")), float(controller.get("latency_p99_ms", "nan"))
-        print(f"latency: {scenario} (exit {result.returncode}): skin sensed -> command, median {median:.2f} ms, "
+        print(f"latency: {scenario} (exit {result.returncode}, paced at {realtime_factor:g}): skin sensed -> command, median {median:.2f} ms, "
               f"p99 {p99:.2f} ms, {controller.get('latency_count')} reactions ({stamps.size} planner ticks with a "
               f"contact in the bag); left out: d_min {d_min_ms:.3f} ms (clock mapping), contact stamp error median "
               f"{stamp_error_ms:.3f} ms; corrected median {median + bias_ms:.2f} ms, p99 {p99 + bias_ms:.2f} ms")
@@ -275,10 +281,13 @@ def main(argv: list[str] | None = None) -> None:
              ("understanding", bench_understanding), ("graph", bench_graph), ("latency", bench_latency))
     parser.add_argument("--only", default=",".join(name for name, _ in parts),
                         help=f"comma-separated subset of {','.join(name for name, _ in parts)}")
-    chosen = parser.parse_args(argv).only.split(",")
+    parser.add_argument("--realtime-factor", type=float, default=1.0, metavar="R",
+                        help="graph and latency: the real-time runs paced at R sim seconds per wall second")
+    args = parser.parse_args(argv)
+    chosen = args.only.split(",")
     for name, bench in parts:
         if name in chosen:
-            bench()
+            bench(**({"realtime_factor": args.realtime_factor} if name in ("graph", "latency") else {}))
 
 
 if __name__ == "__main__":

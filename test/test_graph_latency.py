@@ -1,5 +1,6 @@
 """A real-time run with a contact through the bringup (graph tests): the controller's end-to-end
-reaction latency on /diagnostics, and a bag that has every topic from the run's start.
+reaction latency on /diagnostics, and a bag that has every topic from the run's start; the fake
+hardware's pacing below the wall clock.
 
 Times are not asserted (the benchmark measures them: ./imp bench --only latency); only that the
 reading is there, counts reactions and is a finite positive time made of its segments.
@@ -13,7 +14,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import REALTIME_FACTOR
+from conftest import REALTIME_FACTOR, Graph, node_spec, ros_participant, spin_once, wait_until
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
 
 from imp_ros.bag.reader import read_topic
 
@@ -77,3 +80,33 @@ def test_controller_reports_a_finite_positive_reaction_latency_in_a_real_time_ru
                                                                       "state_to_command")]
     # the tick takes the frame of its own instant: sensed_to_tick is ~0, off by the bridge's stamp error
     assert all(math.isfinite(s) and s >= -STAMP_ERROR_MS for s in segments), last
+
+
+class HardwareDiagnostics:
+    """The test's node: the fake hardware's latest /diagnostics values."""
+
+    def __init__(self) -> None:
+        self.node = Node("test_pacing")
+        self.values: dict[str, str] = {}
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == "fake_hardware":
+                self.values = {kv.key: kv.value for kv in status.values}
+
+    def spin(self) -> None:
+        spin_once(self.node, timeout_sec=0.05)
+
+
+@pytest.mark.graph
+def test_the_fake_hardware_paced_at_half_runs_one_sim_second_per_two_wall_seconds(graph: Graph) -> None:
+    graph.start(node_spec("fake_hardware", scenario="movable_on_line", realtime_factor=0.5))
+    with ros_participant(HardwareDiagnostics) as hardware:
+        wait_until(lambda: float(hardware.values.get("sim_time", 0.0)) >= 3.0, 60, hardware.spin,
+                   "3 s of sim time")
+        values = hardware.values
+    sim, wall = float(values["sim_time"]), float(values["wall_time"])
+    assert values["realtime_factor"] == "0.5"
+    assert 0.45 <= sim / wall <= 0.501, values  # never ahead of its pace; behind it only if the machine is
+    assert int(values["overruns"]) < 10, values

@@ -91,6 +91,21 @@ def test_bad_scenario_file_gets_a_clear_error_and_starts_nothing(tmp_path: Path)
 
 
 @pytest.mark.graph
+@pytest.mark.parametrize("extra, message", [
+    (["--realtime-factor", "0"], "not between 0.05 and 1"),
+    (["--realtime-factor", "1.5"], "not between 0.05 and 1"),
+    (["--realtime-factor", "half"], "'half' is not a number"),
+    (["--realtime-factor", "0.5", "--fast"], "--fast is lock-step: choose one"),
+])
+def test_bringup_refuses_a_pacing_it_cannot_run(tmp_path: Path, extra: list[str], message: str) -> None:
+    result = subprocess.run([*BRINGUP, "--record", str(tmp_path / "run"), *extra],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.graph
 def test_node_refuses_an_out_of_range_parameter_with_a_clear_message() -> None:
     result = subprocess.run([sys.executable, "-m", "imp_ros.nodes.planner", "--ros-args", "-p", "attraction_gain:=-5.0"],
                             capture_output=True, text=True, timeout=60)

@@ -359,7 +359,8 @@ class ReactivePlanner:
         return belief is not None and (belief.inoperable or belief.id in self.not_understood)
 
     def _inoperable(self, belief: ObjectBelief) -> bool:
-        return belief.inoperable or belief.id in self.not_understood or belief.id in self.blocking
+        """Whether the planner goes round ``belief``: never pushed, or its push blocked (``blocking``)."""
+        return self._unpushed(belief) or belief.id in self.blocking
 
     def _update_probe(self, tool: np.ndarray, time: float, contact: Contact | None, touched: ObjectBelief | None,
                       by_id: dict[int, ObjectBelief]) -> _Probe | None:
