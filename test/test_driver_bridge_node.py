@@ -156,7 +156,9 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
     with UdpSender(LOOPBACK, port) as sender:  # drops (counted) until the bridge listens
         skin = Skin(sender.send)
         skin.device.force[PRESSED] = 3.0
-        bridge = graph.start(node_spec("driver_bridge", udp_port=port, use_sim_time=False))
+        # the test's pump is the joint-state source: on a slow machine it stalls for more than the 5 ms
+        # a robot's 500 Hz states allow (no_joint_state, and the diagnostics never OK for a whole period)
+        bridge = graph.start(node_spec("driver_bridge", udp_port=port, use_sim_time=False, max_extrapolation=0.05))
         wait_for_taxels(skin, graph)
         skin.pump(0.5)
         for msg in skin.recent_fresh(50):
@@ -190,9 +192,7 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
         assert len(skin.taxels) > received + 50, "the stream goes on after the bad frames"
         for msg in skin.recent_fresh(20):
             skin.check_fresh(msg)
-        # a period is OK once it has no new error: on a slow machine the test's own pump now and then
-        # stamps a joint state too late for a frame (no_joint_state), so give it a few periods
-        wait_until(lambda: skin.level == DiagnosticStatus.OK, 15, lambda: skin.pump(0.05), "diagnostics OK again")
+        wait_until(lambda: skin.level == DiagnosticStatus.OK, 5, lambda: skin.pump(0.05), "diagnostics OK again")
         latency_p99 = float(skin.diagnostics["latency_p99_ms"])
 
         wait_until(lambda: skin.taxels[-1].stale, 3, lambda: skin.pump(0.05, frames=False), "a stale TaxelArray")

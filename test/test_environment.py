@@ -102,7 +102,9 @@ def probe_samples(robot_setup):
 
 
 def run_threaded(model: EnvironmentModel, samples) -> None:
-    """As the node does: the contact path here, the tracker on another thread on 50 ms batches."""
+    """As the node does: the contact path here, the tracker on another thread on 50 ms batches, the
+    readings at their own pace (fed 25 times faster, the tracker of a slow machine fell so far behind
+    that the probed object's track was gone)."""
     inbox: queue.SimpleQueue = queue.SimpleQueue()
 
     def objects() -> None:
@@ -113,10 +115,11 @@ def run_threaded(model: EnvironmentModel, samples) -> None:
 
     worker = threading.Thread(target=objects)
     worker.start()
+    start, first = time.monotonic(), samples[0].reading.stamp
     for s in samples:
+        time.sleep(max(0.0, start + s.reading.stamp - first - time.monotonic()))
         inbox.put((s.reading.stamp, *model.surface(s.reading, s.joint_positions)))
         model.update_contact(s.reading, s.joint_positions, s.joint_velocities)
-        time.sleep(0.0002)  # readings arrive spread out, not all at once
     inbox.put(None)
     worker.join()
 
