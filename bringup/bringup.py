@@ -33,6 +33,7 @@ from imp_ros.core.scenario import Scenario, ScenarioError, load_scenario  # noqa
 from imp_ros.evaluation.plot import plot_run  # noqa: E402
 from imp_ros.evaluation.summary import summarize, trace_from_bag  # noqa: E402
 from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all  # noqa: E402
+from imp_ros.nodes.timing import REALTIME_FACTOR_RANGE  # noqa: E402
 
 RECORDER = "recorder"
 READY_TIMEOUT = 60.0  # s of wall time for the nodes before a start_when_ready one to say they are ready
@@ -40,13 +41,14 @@ GRAPH_FILE = REPO / "bringup" / "graph.yaml"  # the default node set
 
 
 def realtime_factor(text: str) -> float:
-    """``--realtime-factor``: sim seconds per wall second, 0.05..1 (argparse type)."""
+    """``--realtime-factor``: sim seconds per wall second, in ``REALTIME_FACTOR_RANGE`` (argparse type)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.05 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{text} is not between 0.05 and 1 (sim seconds per wall second)")
+    low, high = REALTIME_FACTOR_RANGE
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(f"{text} is not between {low:g} and {high:g} (sim seconds per wall second)")
     return value
 
 

@@ -183,7 +183,7 @@ def _bringup_real_time(scenario: str, run: Path, timeout: float, realtime_factor
 def bench_graph(scenario: str = "default", realtime_factor: float = 1.0) -> None:
     """Run a scenario in real time (paced at ``realtime_factor``) through the bringup and read the nodes'
     own timing from the bag."""
-    from imp_ros.bag.reader import joint_states_arrays, read_topic
+    from imp_ros.bag.reader import diagnostics_history, joint_states_arrays, read_topic
 
     with tempfile.TemporaryDirectory() as folder:
         run = Path(folder) / "run"
@@ -194,10 +194,7 @@ def bench_graph(scenario: str = "default", realtime_factor: float = 1.0) -> None
         cpu_after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = (cpu_after.ru_utime - cpu_before.ru_utime) + (cpu_after.ru_stime - cpu_before.ru_stime)
         bag = run / "bag"
-        history: dict[str, list[dict[str, str]]] = {}
-        for _, msg in read_topic(bag, "/diagnostics"):
-            for status in msg.status:
-                history.setdefault(status.name.split(":")[0], []).append({kv.key: kv.value for kv in status.values})
+        history = diagnostics_history(bag)
         stamps, _, _, _ = joint_states_arrays(bag)
         stamp_errors = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - (m.sequence + 1) * 0.005
                                  for _, m in read_topic(bag, "/skin/taxels") if not m.stale])
@@ -225,17 +222,6 @@ def bench_graph(scenario: str = "default", realtime_factor: float = 1.0) -> None
     print(f"graph: /joint_states in the bag at {rate:.1f} Hz ({len(stamps)} messages over {stamps[-1] - stamps[0]:.1f} s)")
 
 
-def _diagnostics_history(bag: Path) -> dict[str, list[dict[str, str]]]:
-    """Each node's /diagnostics values in the bag, in order, by status name."""
-    from imp_ros.bag.reader import read_topic
-
-    history: dict[str, list[dict[str, str]]] = {}
-    for _, msg in read_topic(bag, "/diagnostics"):
-        for status in msg.status:
-            history.setdefault(status.name.split(":")[0], []).append({kv.key: kv.value for kv in status.values})
-    return history
-
-
 def bench_latency(scenarios: tuple[str, ...] = ("fixed_on_line", "movable_on_line", "elastic_on_line"),
                   skin_period: float = 0.005, timeout: float = 45.0, realtime_factor: float = 1.0) -> None:
     """End-to-end reaction latency in the real-time graph (not lock-step): the controller's own reading
@@ -245,13 +231,13 @@ def bench_latency(scenarios: tuple[str, ...] = ("fixed_on_line", "movable_on_lin
     contact's stamp against its true sensing instant, a multiple of ``skin_period`` [s] in sim time).
     Each run ends when its targets are reached or after ``timeout`` / ``realtime_factor`` [s] of wall time
     (the fake hardware paced at that factor; the controller reads the latency in wall time still)."""
-    from imp_ros.bag.reader import read_topic
+    from imp_ros.bag.reader import diagnostics_history, read_topic
 
     for scenario in scenarios:
         with tempfile.TemporaryDirectory() as folder:
             run = Path(folder) / "run"
             result = _bringup_real_time(scenario, run, timeout, realtime_factor)
-            history = _diagnostics_history(run / "bag")
+            history = diagnostics_history(run / "bag")
             stamps = np.array([m.contact_stamp.sec + m.contact_stamp.nanosec * 1e-9
                                for _, m in read_topic(run / "bag", "/planner/intent")])
         stamps = stamps[stamps > 0.0]

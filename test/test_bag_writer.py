@@ -16,7 +16,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 
-from imp_ros.bag.reader import joint_states_arrays, read_topic, topic_counts
+from imp_ros.bag.reader import diagnostics_history, joint_states_arrays, read_topic, topic_counts
 from imp_ros.bag.typestore import make_typestore
 from imp_ros.bag.writer import CHECKPOINT_FOOTER, BagWriteError, RunBagWriter
 
@@ -146,6 +146,27 @@ def test_closed_bag_reads_back_every_message_exactly(tmp_path: Path) -> None:
     assert efforts.shape == (500, 3) and np.isnan(efforts).all()
     status_msgs = read_topic(bag, '/planner_status')
     assert [m.active_target for _, m in status_msgs] == list(range(0, 500, 5))
+
+
+def diagnostics_cdr(statuses: list[tuple[str, dict[str, str]]]) -> bytes:
+    """One DiagnosticArray with a status per ``(name, values)``."""
+    types = STORE.types
+    header = types['std_msgs/msg/Header'](types['builtin_interfaces/msg/Time'](1, 0), '')
+    msg = types['diagnostic_msgs/msg/DiagnosticArray'](header, [
+        types['diagnostic_msgs/msg/DiagnosticStatus'](0, name, '', 'imp_ros',
+                                                      [types['diagnostic_msgs/msg/KeyValue'](k, v) for k, v in values.items()])
+        for name, values in statuses])
+    return STORE.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray')
+
+
+def test_diagnostics_history_gives_each_nodes_values_in_order_by_the_name_before_a_colon(tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    with RunBagWriter(bag) as writer:
+        topic = writer.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
+        writer.write(topic, 1, diagnostics_cdr([('controller', {'held': '0'}), ('planner: ticks', {'ticks': '5'})]))
+        writer.write(topic, 2, diagnostics_cdr([('controller', {'held': '1', 'latency_count': '3'})]))
+    assert diagnostics_history(bag) == {'controller': [{'held': '0'}, {'held': '1', 'latency_count': '3'}],
+                                        'planner': [{'ticks': '5'}]}
 
 
 def test_open_bag_is_readable_up_to_last_checkpoint(tmp_path: Path) -> None:

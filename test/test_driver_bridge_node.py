@@ -29,6 +29,7 @@ from std_srvs.srv import Trigger
 from test_taxel_stream import Device, with_crc
 
 from imp_ros import paths
+from imp_ros.bag.reader import status_values
 from imp_ros.core.control.inverse_kinematics import home_joint_positions
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
@@ -82,7 +83,7 @@ class Skin:
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name == "driver_bridge":
-                self.diagnostics = {kv.key: kv.value for kv in status.values}
+                self.diagnostics = status_values(status)
                 self.level = status.level
 
     def frame(self) -> bytes:

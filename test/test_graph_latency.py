@@ -18,7 +18,7 @@ from conftest import REALTIME_FACTOR, Graph, node_spec, ros_participant, spin_on
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
-from imp_ros.bag.reader import read_topic
+from imp_ros.bag.reader import diagnostics_history, read_topic, status_values
 
 REPO = Path(__file__).resolve().parents[1]
 STAMP_ERROR_MS = 1.0  # ms, bound on the driver bridge's error in a frame's sensing stamp (docs/BENCHMARKS.md: 0.05-0.41)
@@ -65,9 +65,7 @@ def test_the_bag_of_a_real_time_run_has_every_topic_from_its_start(real_time_bag
 def test_controller_reports_a_finite_positive_reaction_latency_in_a_real_time_run_with_a_contact(
         real_time_bag: Path) -> None:
     bag = real_time_bag
-    statuses = [{kv.key: kv.value for kv in status.values}
-                for _, msg in read_topic(bag, "/diagnostics") for status in msg.status
-                if status.name.split(":")[0] == "controller"]
+    statuses = diagnostics_history(bag).get("controller", [])
     assert statuses, "no controller diagnostics in the bag"
     last = statuses[-1]
     assert int(last["latency_count"]) > 0, f"no reaction measured: {last}"
@@ -91,8 +89,7 @@ class HardwareDiagnostics:
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        self.history += [{kv.key: kv.value for kv in status.values} for status in msg.status
-                         if status.name == "fake_hardware"]
+        self.history += [status_values(status) for status in msg.status if status.name == "fake_hardware"]
 
     def spin(self) -> None:
         spin_once(self.node, timeout_sec=0.05)

@@ -16,7 +16,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from imp_ros.bag.reader import joint_states_arrays
+from imp_ros.bag.reader import joint_states_arrays, status_values
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
 
@@ -46,7 +46,7 @@ class Probe:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            self.diagnostics[status.name] = status_values(status)
             self.diagnostics_stamp[status.name] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
     def _on_force(self, msg: WrenchStamped) -> None:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from imp_ros.bag.reader import read_topic
+from imp_ros.bag.reader import diagnostics_history, read_topic
 from imp_ros.core.skin.layout import default_layout_path, load_layout
 from imp_ros.core.skin.taxel_stream import STATUS_CONTACT, STATUS_NEAR
 
@@ -110,9 +110,7 @@ def test_the_post_is_found_from_proximity_and_classified_fixed_by_touch(post_run
 
 @pytest.mark.graph
 def test_the_understanding_counts_its_pairs_on_diagnostics(post_run):
-    statuses = [{kv.key: kv.value for kv in status.values}
-                for _, msg in read_topic(post_run, "/diagnostics") for status in msg.status
-                if status.name.split(":")[0] == "understanding"]
+    statuses = diagnostics_history(post_run).get("understanding", [])
     assert statuses, "no understanding diagnostics in the bag"
     last = statuses[-1]
     assert int(last["pairs"]) > 20 and int(last["models"]) == 1

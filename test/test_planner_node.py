@@ -22,6 +22,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from imp_ros.bag.reader import status_values
 from imp_ros.core.planning.belief import ObjectBelief
 from imp_ros.core.planning.planner import PlannerOutput
 from imp_ros.core.skin.taxel_stream import STATUS_CONTACT, STATUS_VALID, TaxelReading
@@ -86,7 +87,7 @@ class Hardware:
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name.startswith("planner"):
-                self.diagnostics = {kv.key: kv.value for kv in status.values}
+                self.diagnostics = status_values(status)
 
     def spin(self, seconds: float = 0.0) -> None:
         """Handle what has arrived, for at least ``seconds`` of wall time."""

@@ -48,6 +48,20 @@ def read_topic(bag: Path, topic: str) -> list[tuple[int, object]]:
         ]
 
 
+def status_values(status: object) -> dict[str, str]:
+    """The key/value pairs of one diagnostic_msgs/DiagnosticStatus (from a bag or a live message)."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+def diagnostics_history(bag: Path) -> dict[str, list[dict[str, str]]]:
+    """Each node's /diagnostics values in the bag, in order, by node (the status name before any ':')."""
+    history: dict[str, list[dict[str, str]]] = {}
+    for _, msg in read_topic(bag, "/diagnostics"):
+        for status in msg.status:
+            history.setdefault(status.name.split(":")[0], []).append(status_values(status))
+    return history
+
+
 def topic_counts(bag: Path) -> dict[str, int]:
     """Number of messages per topic, counted in the data (every topic listed, also at 0)."""
     with open_bag(bag) as reader:

@@ -46,7 +46,7 @@ from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vect
 from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, declare_parameters
 from imp_ros.nodes.runner import run_node
-from imp_ros.nodes.timing import CycleTimer
+from imp_ros.nodes.timing import REALTIME_FACTOR_RANGE, CycleTimer
 
 PARAMS = [
     Param("mode", "impedance", "control mode", choices=CONTROL_MODES),
@@ -64,7 +64,7 @@ PARAMS = [
     Param("planner_period", 0.01, "planner tick period [s] (lock-step waits on its multiples)", 0.001, 1.0),
     Param("lockstep_timeout", 0.5, "wall time [s] after which a silent planner is no longer waited for", 0.01, 10.0),
     Param("realtime_factor", 1.0, "real time: robot seconds per wall second of the joint states' clock (1 on a "
-          "robot; the fake hardware's realtime_factor), for the reaction latency", 0.05, 1.0),
+          "robot; the fake hardware's realtime_factor), for the reaction latency", *REALTIME_FACTOR_RANGE),
     Param("react_on_command", True, "real time: run the cycle on the latest state as soon as a planner command comes"),
     Param("react_max_state_age", 0.003, "real time: the latest state's greatest age [s, wall] for that cycle", 0.0, 0.1),
 ]

@@ -44,6 +44,7 @@ from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vect
 from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
 from imp_ros.nodes.runner import ROS_INTERNAL_TOPICS, run_node, running
+from imp_ros.nodes.timing import REALTIME_FACTOR_RANGE
 from imp_ros.sim.skin import DeviceClock, SimulatedSkin, SkinNoise
 from imp_ros.sim.world import SimWorld
 
@@ -54,7 +55,7 @@ PARAMS = [
     Param("clock_rate", 100.0, "rate of /clock [Hz]; divides state_rate (above it: with every state)", 10.0, 2000.0),
     Param("realtime", True, "pace to the wall clock; false: lock-step with the controller, as fast as it goes"),
     Param("realtime_factor", 1.0, "real time: sim seconds per wall second (below 1: slower than the wall "
-          "clock, for a machine that cannot keep the graph's rates)", 0.05, 1.0),
+          "clock, for a machine that cannot keep the graph's rates)", *REALTIME_FACTOR_RANGE),
     Param("lockstep_timeout", 0.5, "wall time [s] to wait for a command before re-publishing the state", 0.01, 10.0),
     Param("lockstep_speed_limit", 0.0, "lock-step: at most this many times real time (0: no limit)", 0.0, 100.0),
     Param("command_timeout", 0.05, "sim time [s] without a fresh command before the brakes engage", 0.001, 1.0),

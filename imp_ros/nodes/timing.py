@@ -8,6 +8,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+REALTIME_FACTOR_RANGE = (0.05, 1.0)  # sim (robot) seconds per wall second a paced fake hardware may run at
+
 
 class CycleTimer:
     """Context manager timing each cycle on ``clock`` (wall time; ``time.thread_time``: the CPU time of
