@@ -43,6 +43,12 @@ def config_dir(required: str | None = None) -> Path:
     return repo_root() / 'config'
 
 
+def fastdds_profiles() -> Path:
+    """The Fast DDS profile file of every imp_ros process (config/fastdds.xml), for
+    ``FASTRTPS_DEFAULT_PROFILES_FILE``."""
+    return config_dir('fastdds.xml') / 'fastdds.xml'
+
+
 def _scenario_dirs() -> list[Path]:
     """Scenario folders to look in, the preferred one first, without repeats."""
     dirs: list[Path] = []

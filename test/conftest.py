@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from imp_ros import paths
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import RobotConfig, load_robot_config
 from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all
@@ -23,12 +24,13 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _isolate_ros() -> None:
-    """A domain id of this run's own (unless the caller set one) and localhost-only discovery."""
+    """A domain id of this run's own (unless the caller set one), localhost-only discovery, the project's Fast DDS profile."""
     if "ROS_DOMAIN_ID" not in os.environ:
         os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="imp_ros_test_logs_"))
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(paths.fastdds_profiles()))
 
 
 _isolate_ros()

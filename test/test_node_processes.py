@@ -5,6 +5,7 @@ them; a node is ready once it logs so, and a staged start waits for it."""
 from __future__ import annotations
 
 import io
+import subprocess
 import os
 import sys
 import time
@@ -113,3 +114,21 @@ def test_the_default_graph_lists_every_node_with_its_scheduling_for_each_mode():
                                                      if s.name in ("controller", "planner", "fake_hardware"))
     assert [s.name for s in live if not s.joint_states] == ["understanding"]
     assert live[-1].start_when_ready
+
+
+def test_the_nodes_get_the_fast_dds_profile_and_fast_dds_loads_it(monkeypatch, tmp_path):
+    from bringup import node_environment
+
+    monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE", raising=False)
+    env = node_environment()
+    profile = Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"])
+    assert profile.name == "fastdds.xml" and profile.is_file()
+    participant = ("import rclpy; from std_msgs.msg import String; rclpy.init(); "
+                   "rclpy.create_node('profile_probe').create_publisher(String, '/profile_probe', 10); rclpy.shutdown()")
+    result = subprocess.run([sys.executable, "-c", participant], env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and "XMLPARSER" not in result.stdout + result.stderr, result.stdout + result.stderr
+    broken = profile.read_text().replace("</heartbeatPeriod>", "")  # the same check sees a profile it cannot parse
+    (bad := tmp_path / "broken_fastdds.xml").write_text(broken)
+    result = subprocess.run([sys.executable, "-c", participant], env={**env, "FASTRTPS_DEFAULT_PROFILES_FILE": str(bad)},
+                            capture_output=True, text=True, timeout=60)
+    assert "XMLPARSER" in result.stdout + result.stderr

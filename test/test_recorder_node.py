@@ -1,5 +1,6 @@
-"""The recorder node as a process: SIGINT closes a complete bag, SIGKILL leaves a readable one,
-an existing output folder is refused. Needs rclpy and the Fast DDS RMW; each test runs on
+"""The recorder node as a process: SIGINT closes a complete bag, also after the recorder fell behind
+(once its publishers had their acknowledgements), SIGKILL leaves a readable one, an existing output
+folder is refused. Needs rclpy and the Fast DDS RMW; each test runs on
 its own ROS_DOMAIN_ID, localhost only."""
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from imp_ros.bag.reader import read_topic
+from imp_ros.nodes.history import STREAM_DEPTH
+from imp_ros.nodes.runner import wait_for_acknowledgements
 from conftest import kill_children
 
 REPO = Path(__file__).resolve().parents[1]
@@ -93,12 +96,15 @@ class Published:
     matched_at: int = 0  # ns, both topics had a subscriber (the recorder) from here on
 
 
-def publish(graph: Graph, tmp_path: Path, recorder: subprocess.Popen[bytes], seconds: float) -> Published:
+def publish(graph: Graph, tmp_path: Path, recorder: subprocess.Popen[bytes], seconds: float, depth: int = 10,
+            stall_last: float = 0.0) -> Published:
     """Publish JointState at JOINT_RATE and String every STRING_EVERY-th tick until the recorder
-    matched both topics and then for ``seconds`` more. Messages carry a per-test token."""
+    matched both topics and then for ``seconds`` more, the last ``stall_last`` of them with the recorder
+    stopped (SIGSTOP: a starved recorder). Publishers keep ``depth`` messages. Messages carry a per-test
+    token."""
     token = uuid.uuid4().hex
-    joints = graph.node.create_publisher(JointState, '/joint_states', 10)
-    chatter = graph.node.create_publisher(String, '/chatter', 10)
+    joints = graph.node.create_publisher(JointState, '/joint_states', depth)
+    chatter = graph.node.create_publisher(String, '/chatter', depth)
     published = Published()
     start = time.monotonic()
     stop_at = start + 15.0  # until matched
@@ -119,6 +125,9 @@ def publish(graph: Graph, tmp_path: Path, recorder: subprocess.Popen[bytes], sec
         if not published.matched_at and joints.get_subscription_count() and chatter.get_subscription_count():
             published.matched_at = now
             stop_at = time.monotonic() + seconds
+        if stall_last and published.matched_at and time.monotonic() >= stop_at - stall_last:
+            recorder.send_signal(signal.SIGSTOP)
+            stall_last = 0.0
         tick += 1
         time.sleep(max(0.0, start + tick / JOINT_RATE - time.monotonic()))
     if not published.matched_at:
@@ -157,6 +166,23 @@ def test_recorder_sigint_closes_bag_with_all_topics(graph: Graph, tmp_path: Path
     assert {t for s, t in published.strings if s >= settled} <= set(strings)
     assert strings[-1] == published.strings[-1][1]
     assert 'Closed' in log_of(tmp_path)
+
+
+def test_a_starved_recorder_stopped_after_its_publishers_had_their_acknowledgements_loses_nothing(
+        graph: Graph, tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    recorder = graph.start_recorder(tmp_path, '-p', f'output:={bag}')
+    published = publish(graph, tmp_path, recorder, seconds=3.0, depth=STREAM_DEPTH, stall_last=1.5)
+    recorder.send_signal(signal.SIGCONT)
+    assert wait_for_acknowledgements(graph.node) == []  # as every node does when it stops
+    recorder.send_signal(signal.SIGINT)  # the bringup stops the recorder last
+    assert recorder.wait(PROCESS_TIMEOUT) == 0, log_of(tmp_path)
+    token = published.strings[0][1].split()[0]
+
+    stamps = recorded_joint_stamps(bag, token)
+    settled = published.matched_at + int(DISCOVERY_ALLOWANCE * 1e9)
+    assert set(s for s in published.joint_stamps if s >= settled) <= set(stamps)
+    assert stamps[-1] == published.joint_stamps[-1], f'{len(published.joint_stamps)} published, {len(stamps)} recorded'
 
 
 def test_recorder_sigkill_leaves_bag_up_to_last_checkpoint(graph: Graph, tmp_path: Path) -> None:

@@ -17,6 +17,8 @@ fi
 mkdir -p "$ROS_LOG_DIR"
 # Fast DDS is the only RMW published as wheels.
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
+# Its profile for imp_ros (config/fastdds.xml: reliable writers' heartbeat period).
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE-$_imp_root/config/fastdds.xml}"
 # Discovery stays on this machine unless the caller asks otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # The same floating point on every x86-64 machine: numpy's kernels of its baseline (x86-64-v2) and

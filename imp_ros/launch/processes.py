@@ -26,6 +26,11 @@ from typing import TextIO
 
 _PR_SET_PDEATHSIG = 1
 READY_MESSAGE = "ready"  # what a node logs (rclpy logger, INFO) once constructed: "[INFO] [...] [name]: ready"
+# s wall, a stopping node's longest wait for its reliable subscribers' acknowledgements (the repair of
+# what a subscriber that fell behind missed waits for the writer's next heartbeat: Fast DDS sends one
+# every 3 s)
+ACKNOWLEDGEMENT_TIMEOUT = 5.0
+STOP_TIMEOUT = ACKNOWLEDGEMENT_TIMEOUT + 3.0  # s wall from SIGINT to SIGKILL
 
 
 def _child_setup(realtime_priority: int, nice: int) -> Callable[[], None]:
@@ -144,8 +149,10 @@ class NodeProcess:
         return self.wait_or_kill(timeout)
 
 
-def stop_all(processes: list[NodeProcess], last: set[str], timeout: float = 5.0) -> None:
-    """Stop every process, those named in ``last`` (the recorder) after all the others."""
+def stop_all(processes: list[NodeProcess], last: set[str], timeout: float = STOP_TIMEOUT) -> None:
+    """Stop every process, those named in ``last`` (the recorder) after all the others have ended
+    (each node first waits for its reliable subscribers' acknowledgements: the recorder then holds
+    every message, whatever its backlog, and writes it before it closes)."""
     first = [p for p in processes if p.name not in last]
     for process in first:
         process.interrupt()

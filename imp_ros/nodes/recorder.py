@@ -4,7 +4,9 @@ Like ``ros2 bag record -a``: every 0.5 s (steady clock) new topics that have a p
 subscribed with raw (CDR) delivery; each message is written with its receive time from the
 node clock (sim time when ``use_sim_time`` is true). The bag is checkpointed every
 ``checkpoint_period`` seconds of steady time (see :mod:`imp_ros.bag.writer`), so a SIGKILL
-loses at most that much; SIGINT or SIGTERM closes a complete bag.
+loses at most that much; SIGINT or SIGTERM closes a complete bag, after writing what its
+subscriptions still hold (``drain``: a recorder that fell behind has a backlog; the bringup stops
+it last, once every other node had its messages acknowledged, ``runner.wait_for_acknowledgements``).
 
 Parameters (``config/recorder.yaml``): ``output``, ``checkpoint_period``, ``include_rosout``.
 Publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at 1 Hz: messages and bytes
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+import time
 from pathlib import Path
 
 import rclpy
@@ -22,6 +25,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_endpoint_info import TopicEndpointInfo
@@ -33,6 +37,8 @@ from imp_ros.nodes.runner import ROS_INTERNAL_TOPICS, init_ros, spin_until_shutd
 NODE_NAME = 'recorder'
 DISCOVERY_PERIOD = 0.5  # s, steady clock
 DIAGNOSTICS_PERIOD = 1.0  # s, steady clock
+DRAIN_QUIET = 0.2  # s wall: the backlog is written once no message came for this long
+DRAIN_LIMIT = 10.0  # s wall, the longest drain
 QUEUE_DEPTH = STREAM_DEPTH  # messages kept per subscription: 10 s of joint states if the recorder falls behind
 
 
@@ -214,6 +220,15 @@ class RecorderNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics.publish(array)
 
+    def drain(self, executor: Executor, quiet: float = DRAIN_QUIET, limit: float = DRAIN_LIMIT) -> None:
+        """Write what the subscriptions hold: spin until no message came for ``quiet`` [s], at most ``limit``."""
+        deadline = time.monotonic() + limit
+        written, last_write = sum(self.bag.counts.values()), time.monotonic()
+        while time.monotonic() - last_write < quiet and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=quiet / 4)
+            if sum(self.bag.counts.values()) != written:
+                written, last_write = sum(self.bag.counts.values()), time.monotonic()
+
     def close(self) -> None:
         """Close the bag (complete: summary and indexes) and log what it holds."""
         self.bag.close()
@@ -242,6 +257,7 @@ def main(args: list[str] | None = None) -> int:
         executor = start_executor(node)
         try:
             spin_until_shutdown(node, executor)
+            node.drain(executor)
         finally:
             node.close()
             executor.remove_node(node)

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -25,7 +26,7 @@ from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
 
 from imp_ros.core.scenario import ScenarioError
-from imp_ros.launch.processes import READY_MESSAGE
+from imp_ros.launch.processes import ACKNOWLEDGEMENT_TIMEOUT, READY_MESSAGE
 from imp_ros.nodes.params import ParameterError
 
 
@@ -55,6 +56,16 @@ def wait_for_matched(wanted: Sequence[tuple[Publisher, int]], stopped: Callable[
     return True
 
 
+def wait_for_acknowledgements(node: Node, timeout: float = ACKNOWLEDGEMENT_TIMEOUT) -> list[str]:
+    """Wait until every reliable subscriber acknowledged all that ``node`` published, at most ``timeout``
+    [s] wall in all; the topics still unacknowledged then (empty: none). A stopping node calls it
+    before it ends: a subscriber that fell behind (the recorder, starved on a loaded machine) gets
+    its missing messages only by the reliable protocol's repairs, from a writer that is still alive."""
+    deadline = time.monotonic() + timeout
+    return [publisher.topic_name for publisher in list(node.publishers)
+            if not publisher.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))]
+
+
 def spin_until_shutdown(node: Node, executor: Executor) -> None:
     """Handle callbacks until a stop signal or the context's shutdown."""
     while running():
@@ -80,7 +91,8 @@ def run_node(name: str, factory: Callable[[], Node], spin: Callable[[Node, Execu
     """Build the node with ``factory`` and run ``spin(node, executor)`` until shutdown.
 
     A ParameterError or ScenarioError at construction ends the process with status 2 and the
-    reason on stderr. Ctrl-C/SIGTERM end it cleanly with status 0; ``close()`` of the node, if any, runs.
+    reason on stderr. Ctrl-C/SIGTERM end it cleanly with status 0, once its reliable subscribers have
+    what it published (``wait_for_acknowledgements``); ``close()`` of the node, if any, runs.
     """
     init_ros(sys.argv)
     try:
@@ -98,6 +110,9 @@ def run_node(name: str, factory: Callable[[], Node], spin: Callable[[Node, Execu
         if rclpy.ok():
             raise  # a real failure; after a SIGINT/SIGTERM shutdown, calls on the dead context just end the loop
     finally:
+        unacknowledged = wait_for_acknowledgements(node) if rclpy.ok() else []
+        if unacknowledged:
+            node.get_logger().warning(f"stopping with messages not acknowledged on {', '.join(unacknowledged)}")
         close = getattr(node, "close", None)
         if close is not None:
             close()
