@@ -26,9 +26,8 @@ from typing import TextIO
 
 _PR_SET_PDEATHSIG = 1
 READY_MESSAGE = "ready"  # what a node logs (rclpy logger, INFO) once constructed: "[INFO] [...] [name]: ready"
-# s wall, a stopping node's longest wait for its reliable subscribers' acknowledgements (the repair of
-# what a subscriber that fell behind missed waits for the writer's next heartbeat: Fast DDS sends one
-# every 3 s)
+# s wall, a stopping node's longest wait for its reliable subscribers' acknowledgements: they come on
+# the writer's heartbeats, every 0.1 s with config/fastdds.xml, every 3 s by Fast DDS's default
 ACKNOWLEDGEMENT_TIMEOUT = 5.0
 STOP_TIMEOUT = ACKNOWLEDGEMENT_TIMEOUT + 3.0  # s wall from SIGINT to SIGKILL
 
