@@ -125,20 +125,21 @@ def hardware() -> Iterator[Hardware]:
 
 def _ticks_after_start(graph: Graph, hardware: Hardware, frame_period: float = FRAME_PERIOD, mode: str = "impedance",
                        **run: set[int]) -> dict[float, float]:
-    """Start the planner, warm it up until it ticks, then 0.4 s of states and frames: its ticks' contact stamps."""
+    """Start the planner, warm it up until it ticks, then 0.4 s of states and frames: its ticks' contact stamps
+    (those of the warm-up dropped, from every topic kept)."""
     graph.start(node_spec("planner", frame_period=frame_period, mode=mode))
     wait_until(lambda: hardware.contact_pub.get_subscription_count() > 0
                and hardware.node.count_publishers("/planner/intent") > 0, 30, hardware.spin, "the planner")
     starts = iter(np.arange(0.1, 1.9, 0.02))
     wait_until(lambda: hardware.run(next(starts), 0.02) or bool(hardware.intents), 30, None, "the planner's first tick")
     graph.alive()
-    hardware.intents.clear()
-    hardware.forces.clear()
-    for kept in hardware.outputs.values():
-        kept.clear()
-    hardware.markers.clear()
     hardware.run(2.0, 0.4, **run)
     hardware.spin(0.2)
+    # the warm-up's messages may come in late, on one topic and not another (an intent of 0.13 s after a
+    # clear, its Δv before it): what was kept of them goes
+    for kept in (hardware.intents, hardware.forces, *hardware.outputs.values(), hardware.markers):
+        for stamp in [t for t in kept if t < 2.0]:
+            del kept[stamp]
     return dict(hardware.intents)
 
 
@@ -147,7 +148,6 @@ def test_a_real_time_tick_is_on_the_frame_of_its_own_instant_and_needs_no_joint_
     ticks = _ticks_after_start(graph, hardware, skip_frames={round(2.2 / FRAME_PERIOD)},
                                no_joint_state={round(2.3 / FRAME_PERIOD)})
     assert hardware.state_pub.get_subscription_count() == 0, "the planner takes no /joint_states"
-    ticks = {t: contact for t, contact in ticks.items() if t >= 2.0}
     assert all(math.isclose(contact, t, abs_tol=1e-9) for t, contact in ticks.items()), ticks
     # the frame of 2.2 s never comes: the next one, 5 ms later, ticks in its place, and the next tick is on
     # time; the frame of 2.3 s has no joint state to plan from: the next one ticks in its place too
@@ -195,9 +195,8 @@ def test_the_planner_publishes_the_command_of_the_controllers_mode_only_and_x_st
     poses = sorted(hardware.outputs["planned_pose"])
     assert 3 <= len(poses) <= 5 and set(poses) <= set(ticks), poses  # one tick in ten, at status_rate 10 Hz
     assert np.diff(poses) == pytest.approx(0.1, abs=1e-6), poses
-    measured = {t: ns for t, ns in hardware.markers.items() if t >= 2.0}  # a warm-up one may come in late
-    assert set(measured) == set(poses), "the markers come with x*"
-    for namespaces in measured.values():
+    assert set(hardware.markers) == set(poses), "the markers come with x*"
+    for namespaces in hardware.markers.values():
         assert namespaces[0] == "" and {"energy_domain", "local_target", "planned_state", "force"} <= set(namespaces)
 
 

@@ -37,8 +37,8 @@ from imp_ros.nodes.runner import ROS_INTERNAL_TOPICS, init_ros, spin_until_shutd
 NODE_NAME = 'recorder'
 DISCOVERY_PERIOD = 0.5  # s, steady clock
 DIAGNOSTICS_PERIOD = 1.0  # s, steady clock
-DRAIN_QUIET = 0.2  # s wall: the backlog is written once no message came for this long
-DRAIN_LIMIT = 10.0  # s wall, the longest drain
+DRAIN_IDLE_LOOKS = 3  # the backlog is written once this many looks in a row found no message
+DRAIN_LIMIT = 5.0  # s wall, the longest drain (publishers still running add to the backlog)
 QUEUE_DEPTH = STREAM_DEPTH  # messages kept per subscription: 10 s of joint states if the recorder falls behind
 
 
@@ -220,14 +220,15 @@ class RecorderNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics.publish(array)
 
-    def drain(self, executor: Executor, quiet: float = DRAIN_QUIET, limit: float = DRAIN_LIMIT) -> None:
-        """Write what the subscriptions hold: spin until no message came for ``quiet`` [s], at most ``limit``."""
+    def drain(self, executor: Executor, limit: float = DRAIN_LIMIT) -> None:
+        """Write what the subscriptions hold: handle what is ready, without waiting, until
+        ``DRAIN_IDLE_LOOKS`` looks in a row write nothing, at most ``limit`` [s]."""
         deadline = time.monotonic() + limit
-        written, last_write = sum(self.bag.counts.values()), time.monotonic()
-        while time.monotonic() - last_write < quiet and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=quiet / 4)
-            if sum(self.bag.counts.values()) != written:
-                written, last_write = sum(self.bag.counts.values()), time.monotonic()
+        idle = 0
+        while idle < DRAIN_IDLE_LOOKS and time.monotonic() < deadline:
+            written = sum(self.bag.counts.values())
+            executor.spin_once(timeout_sec=0.0)
+            idle = idle + 1 if sum(self.bag.counts.values()) == written else 0
 
     def close(self) -> None:
         """Close the bag (complete: summary and indexes) and log what it holds."""
