@@ -226,14 +226,15 @@ def test_serial_frames_through_a_pty_pair_become_taxels(graph: Graph, ros) -> No
                     pass  # the bridge is not reading yet: the pty buffer is full
 
         skin = Skin(send)
+        # the test's pump is the joint-state source, as in the UDP test: it stalls past 5 ms on a slow machine
         bridge = graph.start(node_spec("driver_bridge", transport="serial", serial_device=os.ttyname(slave),
-                                       use_sim_time=False))
+                                       use_sim_time=False, max_extrapolation=0.05))
         wait_for_taxels(skin, graph)
         skin.pump(0.3)
         fresh = skin.recent_fresh(40)
         sequences = [msg.sequence for msg in fresh]
         assert sequences == sorted(set(sequences)), "in order, once each"
-        assert sequences[-1] - sequences[0] < 44, "(almost) every frame: a joint state late by > 5 ms drops one"
+        assert sequences[-1] - sequences[0] < 44, "(almost) every frame: a joint state late by > 50 ms drops one"
         for msg in fresh:
             skin.check_fresh(msg)
         os.close(master)  # the device goes away: reads fail, the bridge counts it and keeps trying
