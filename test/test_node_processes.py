@@ -5,8 +5,8 @@ them; a node is ready once it logs so, and a staged start waits for it."""
 from __future__ import annotations
 
 import io
-import subprocess
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
