@@ -95,6 +95,11 @@ class Published:
     strings: list[tuple[int, str]] = field(default_factory=list)
     matched_at: int = 0  # ns, both topics had a subscriber (the recorder) from here on
 
+    @property
+    def settled(self) -> int:
+        """ns, from here on every message must be recorded (``DISCOVERY_ALLOWANCE`` after the match)."""
+        return self.matched_at + int(DISCOVERY_ALLOWANCE * 1e9)
+
 
 def publish(graph: Graph, tmp_path: Path, recorder: subprocess.Popen[bytes], seconds: float, depth: int = 10,
             stall_last: float = 0.0) -> Published:
@@ -156,7 +161,7 @@ def test_recorder_sigint_closes_bag_with_all_topics(graph: Graph, tmp_path: Path
     token = published.strings[0][1].split()[0]
 
     stamps = recorded_joint_stamps(bag, token)
-    settled = published.matched_at + int(DISCOVERY_ALLOWANCE * 1e9)
+    settled = published.settled
     expected = [s for s in published.joint_stamps if s >= settled]
     assert set(expected) <= set(stamps) <= set(published.joint_stamps)
     assert stamps == sorted(stamps)
@@ -180,8 +185,7 @@ def test_a_starved_recorder_stopped_after_its_publishers_had_their_acknowledgeme
     token = published.strings[0][1].split()[0]
 
     stamps = recorded_joint_stamps(bag, token)
-    settled = published.matched_at + int(DISCOVERY_ALLOWANCE * 1e9)
-    assert set(s for s in published.joint_stamps if s >= settled) <= set(stamps)
+    assert set(s for s in published.joint_stamps if s >= published.settled) <= set(stamps)
     assert stamps[-1] == published.joint_stamps[-1], f'{len(published.joint_stamps)} published, {len(stamps)} recorded'
 
 
