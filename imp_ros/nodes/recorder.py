@@ -25,9 +25,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from imp_ros.bag.writer import BagWriteError, RunBagWriter
@@ -37,7 +37,7 @@ from imp_ros.nodes.runner import ROS_INTERNAL_TOPICS, init_ros, spin_until_shutd
 NODE_NAME = 'recorder'
 DISCOVERY_PERIOD = 0.5  # s, steady clock
 DIAGNOSTICS_PERIOD = 1.0  # s, steady clock
-DRAIN_IDLE_LOOKS = 3  # the backlog is written once this many looks in a row found no message
+DRAIN_IDLE_LOOKS = 3  # the backlog is written once this many sweeps in a row found no message
 DRAIN_LIMIT = 5.0  # s wall, the longest drain (publishers still running add to the backlog)
 QUEUE_DEPTH = STREAM_DEPTH  # messages kept per subscription: 10 s of joint states if the recorder falls behind
 
@@ -59,6 +59,20 @@ def import_message(msgtype: str) -> type:
     except AttributeError as err:
         msg = f'{".".join(package)} has no message {name}'
         raise ImportError(msg) from err
+
+
+def take_pending(subscription: Subscription) -> int:
+    """Pass every message ``subscription`` holds to its (message-only) callback, as an executor
+    would, without waiting for the executor's events; how many there were. A drain that spun the
+    EventsExecutor instead (``spin_once``, until three looks in a row ran no callback) left up to
+    236 of the 300 joint states a recorder got after a 1.5 s stall in the subscription, with no event
+    queued for them (whether rmw's new-message events were late or short is not established)."""
+    count = 0
+    with subscription.handle:
+        while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
+            subscription.callback(taken[0])
+            count += 1
+    return count
 
 
 class RecorderNode(Node):
@@ -220,15 +234,15 @@ class RecorderNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics.publish(array)
 
-    def drain(self, executor: Executor, limit: float = DRAIN_LIMIT) -> None:
-        """Write what the subscriptions hold: handle what is ready, without waiting, until
-        ``DRAIN_IDLE_LOOKS`` looks in a row write nothing, at most ``limit`` [s]."""
+    def drain(self, limit: float = DRAIN_LIMIT) -> None:
+        """Write what the subscriptions hold: take from each directly (``take_pending``) until
+        ``DRAIN_IDLE_LOOKS`` sweeps in a row find nothing, at most ``limit`` [s] (publishers still
+        running add to the backlog)."""
         deadline = time.monotonic() + limit
         idle = 0
         while idle < DRAIN_IDLE_LOOKS and time.monotonic() < deadline:
-            written = sum(self.bag.counts.values())
-            executor.spin_once(timeout_sec=0.0)
-            idle = idle + 1 if sum(self.bag.counts.values()) == written else 0
+            taken = sum(take_pending(subscription) for subscription in self.subscriptions)
+            idle = 0 if taken else idle + 1
 
     def close(self) -> None:
         """Close the bag (complete: summary and indexes) and log what it holds."""
@@ -258,7 +272,7 @@ def main(args: list[str] | None = None) -> int:
         executor = start_executor(node)
         try:
             spin_until_shutdown(node, executor)
-            node.drain(executor)
+            node.drain()
         finally:
             node.close()
             executor.remove_node(node)
