@@ -34,6 +34,7 @@ pytestmark = pytest.mark.graph
 
 STATE_PERIOD = 0.002  # s
 FRAME_PERIOD = 0.005  # s
+RUN_START = 2.0  # s, sim time the measured run starts at; the warm-up ticks before it
 JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
           "wrist_3_joint")
 Q_HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]  # rad, any pose: the test looks at stamps only
@@ -133,12 +134,12 @@ def _ticks_after_start(graph: Graph, hardware: Hardware, frame_period: float = F
     starts = iter(np.arange(0.1, 1.9, 0.02))
     wait_until(lambda: hardware.run(next(starts), 0.02) or bool(hardware.intents), 30, None, "the planner's first tick")
     graph.alive()
-    hardware.run(2.0, 0.4, **run)
+    hardware.run(RUN_START, 0.4, **run)
     hardware.spin(0.2)
     # the warm-up's messages may come in late, on one topic and not another (an intent of 0.13 s after a
     # clear, its Δv before it): what was kept of them goes
     for kept in (hardware.intents, hardware.forces, *hardware.outputs.values(), hardware.markers):
-        for stamp in [t for t in kept if t < 2.0]:
+        for stamp in [t for t in kept if t < RUN_START]:
             del kept[stamp]
     return dict(hardware.intents)
 
@@ -154,7 +155,7 @@ def test_a_real_time_tick_is_on_the_frame_of_its_own_instant_and_needs_no_joint_
     late = {2.205, 2.305}
     assert late <= set(ticks) and not {2.2, 2.3} & set(ticks), sorted(ticks)
     on_time = sorted(set(ticks) - late)
-    assert on_time == [round(2.0 + 0.01 * k, 6) for k in range(40) if k not in (20, 30)], on_time
+    assert on_time == [round(RUN_START + 0.01 * k, 6) for k in range(40) if k not in (20, 30)], on_time
     wait_until(lambda: int(hardware.diagnostics.get("bad_joint_states", 0)) >= 1, 5, hardware.spin,
                "the planner's diagnostics to count the frame without a joint state")
 
