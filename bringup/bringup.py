@@ -190,14 +190,15 @@ def lockstep_overrides(specs: list[NodeSpec]) -> None:
 
 
 def node_environment() -> dict[str, str]:
-    """The children's environment: this one, with the venv prefix for ament, a log folder and the
-    Fast DDS profile (``paths.fastdds_profiles``)."""
+    """The children's environment: this one, with the venv prefix for ament, a log folder, the
+    Fast DDS profile (``paths.fastdds_profiles``) and one OpenBLAS thread a node (``tools/env.sh``)."""
     env = dict(os.environ)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env.setdefault("ROS_LOG_DIR", "/tmp/imp_ros_logs")
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(paths.fastdds_profiles()))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH")]))
     return env
 

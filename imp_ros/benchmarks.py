@@ -1,6 +1,8 @@
 """Benchmarks that print numbers (``./imp bench``); results go to docs/BENCHMARKS.md.
 
     sim      fake-hardware physics steps per second, headless, 10 objects (target ≥ 10× real time)
+    loop     the in-process closed loop (``sim.closed_loop``: physics, skin, understanding, planner,
+             controller) on random layouts: sim seconds per CPU second, the best of a few repeats (the set-up included)
     compute  controller and planner compute time per cycle, median and p99 (target p99 < 0.5 ms), the
              planner with 15 objects in its local energy domain (target p99 < 0.5 ms)
     skin     frame codec (target ≥ 20,000 frames/s parsed, 256 taxels), taxel kinematics, clock
@@ -34,7 +36,9 @@ from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.planning.planner import PlannerParams, ReactivePlanner
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import parse_scenario
+from imp_ros.core.scenario_generation import random_scenario
 from imp_ros.paths import repo_root
+from imp_ros.sim.closed_loop import run_closed_loop
 from imp_ros.sim.world import SimWorld
 
 
@@ -65,6 +69,22 @@ def bench_sim(steps: int = 20000) -> None:
     rate = steps / elapsed
     print(f"sim: {rate:,.0f} physics steps/s headless with 10 objects = {rate * world.time_step:.1f}x real time "
           f"at {1 / world.time_step:.0f} Hz ({elapsed / steps * 1e6:.1f} us/step)")
+
+
+def bench_loop(seeds: tuple[int, ...] = (0, 6), duration: float = 8.0, repeats: int = 3) -> None:
+    """Sim seconds per CPU second of ``duration`` [s] of each layout's closed loop (the best of ``repeats``:
+    the machine's speed varies from run to run, the best is the least disturbed)."""
+    for seed in seeds:
+        scenario = random_scenario(seed)
+        costs = []
+        for _ in range(repeats):
+            start = time.process_time()
+            trace = run_closed_loop(scenario, time_limit=duration)
+            costs.append(time.process_time() - start)
+        simulated = trace.times[-1]
+        print(f"loop: random layout {seed} ({len(scenario.objects)} objects), {simulated:.1f} s simulated: "
+              f"{simulated / min(costs):.2f}x real time per CPU (CPU {min(costs):.2f} s best, "
+              f"{np.median(costs):.2f} s median of {repeats})")
 
 
 def bench_compute(cycles: int = 5000) -> None:
@@ -263,7 +283,7 @@ def bench_latency(scenarios: tuple[str, ...] = ("fixed_on_line", "movable_on_lin
 def main(argv: list[str] | None = None) -> None:
     """Run the chosen benchmarks."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parts = (("sim", bench_sim), ("compute", bench_compute), ("skin", bench_skin),
+    parts = (("sim", bench_sim), ("loop", bench_loop), ("compute", bench_compute), ("skin", bench_skin),
              ("understanding", bench_understanding), ("graph", bench_graph), ("latency", bench_latency))
     parser.add_argument("--only", default=",".join(name for name, _ in parts),
                         help=f"comma-separated subset of {','.join(name for name, _ in parts)}")

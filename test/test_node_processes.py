@@ -132,3 +132,15 @@ def test_the_nodes_get_the_fast_dds_profile_and_fast_dds_loads_it(monkeypatch, t
     result = subprocess.run([sys.executable, "-c", participant], env={**env, "FASTRTPS_DEFAULT_PROFILES_FILE": str(bad)},
                             capture_output=True, text=True, timeout=60)
     assert "XMLPARSER" in result.stdout + result.stderr
+
+
+def test_each_node_runs_one_openblas_thread(monkeypatch):
+    from bringup import node_environment
+
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    env = node_environment()
+    assert env["OPENBLAS_NUM_THREADS"] == "1"
+    threads = "import os, numpy; print(len(os.listdir('/proc/self/task')))"  # OpenBLAS's pool: threads of the process
+    counts = [int(subprocess.run([sys.executable, "-c", threads], env=e, capture_output=True, text=True, timeout=60).stdout)
+              for e in (env, {**env, "OPENBLAS_NUM_THREADS": "2"})]
+    assert counts[0] == 1 and counts[1] == 2, counts

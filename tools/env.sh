@@ -28,4 +28,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 # Set either variable beforehand to choose otherwise.
 export NPY_DISABLE_CPU_FEATURES="${NPY_DISABLE_CPU_FEATURES-X86_V3 X86_V4}"
 export OPENBLAS_CORETYPE="${OPENBLAS_CORETYPE-Nehalem}"
+# One OpenBLAS thread a process: the graph's nodes and the campaign's workers are processes of their
+# own on a few cores, and the matrices are small (6 × 6): OpenBLAS's thread pool only costs there
+# (np.linalg.solve of 6 × 6 took 45 µs with it, 21 µs without, on a 2-core machine).
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS-1}"
 unset _imp_root

@@ -129,10 +129,9 @@ def run_closed_loop(scenario: Scenario, params: LoopParams = LoopParams(), time_
                 surface = reading_surface(reading, beliefs, scenario.table.height, params.assign_distance,
                                           params.planner.wrist_height)
                 plan = planner.tick(position[:2], velocity[:2], time, beliefs, contact, surface.unexplained, surface.raised)
-                states = world.object_states()
-                on = contacts_on(contact, states.positions[:, :2], radii, params.assign_distance)
-                rows.append((time, position[:2], float(np.linalg.norm(velocity[:2])), plan, states.positions[:, :2], peak,
-                             on))
+                objects = world.object_positions()[:, :2]
+                on = contacts_on(contact, objects, radii, params.assign_distance)
+                rows.append((time, position[:2], float(np.linalg.norm(velocity[:2])), plan, objects, peak, on))
                 peak = np.zeros(len(scenario.objects))
                 if plan.done:
                     break
@@ -146,7 +145,7 @@ def run_closed_loop(scenario: Scenario, params: LoopParams = LoopParams(), time_
                     if sensed is not None:
                         reading = sensed
                         environment.update(sensed, sensed.joint_positions, sensed.joint_velocities)
-            peak = np.maximum(peak, world.object_states().contact_force)
+            peak = np.maximum(peak, world.take_peak_forces())
             cycle += 1
     finally:
         world.close()

@@ -65,15 +65,18 @@ def segment_box_entries(starts: np.ndarray, ends: np.ndarray, boxes: np.ndarray)
     (b_min,a − s_a)/(e_a − s_a) and (b_max,a − s_a)/(e_a − s_a); it meets the box where the three
     intervals and [0, 1] overlap. A zero direction component is taken as ±1e-300, so that the
     axis's interval is everything or nothing (the box's faces included) without a 0/0.
+    The arrays are laid out axis first, (3, m, k), so that every operation runs over the k segments
+    at once: numpy's reductions over a short last axis cost ~0.1 µs per row here.
     """
-    direction = ends - starts
+    start, direction = np.ascontiguousarray(starts.T), np.ascontiguousarray((ends - starts).T)  # (3, k)
     inverse = 1.0 / np.where(direction == 0.0, np.copysign(1e-300, direction), direction)
     with np.errstate(over="ignore"):
-        low = (boxes[None, :, 0, :] - starts[:, None, :]) * inverse[:, None, :]
-        high = (boxes[None, :, 1, :] - starts[:, None, :]) * inverse[:, None, :]
-    enter = np.maximum(np.minimum(low, high).max(axis=2), 0.0)
-    leave = np.minimum(np.maximum(low, high).min(axis=2), 1.0)
-    return np.where(enter <= leave, enter, np.inf)
+        low = (boxes[:, 0, :].T[:, :, None] - start[:, None, :]) * inverse[:, None, :]  # (3, m, k)
+        high = (boxes[:, 1, :].T[:, :, None] - start[:, None, :]) * inverse[:, None, :]
+    near, far = np.minimum(low, high), np.maximum(low, high)
+    enter = np.maximum(np.maximum(np.maximum(near[0], near[1]), near[2]), 0.0)  # (m, k)
+    leave = np.minimum(np.minimum(np.minimum(far[0], far[1]), far[2]), 1.0)
+    return np.where(enter <= leave, enter, np.inf).T
 
 
 class SimulatedSkin:

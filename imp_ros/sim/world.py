@@ -10,13 +10,15 @@ Object kinds (scenario ``kind``):
 
 from __future__ import annotations
 
+import functools
 import tempfile
+import types
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pybullet
-from pybullet_utils import bullet_client
 
 from imp_ros.core.robot_description import JOINT_NAMES, TOOL_TIP_FRAME, ToolSpec, write_robot_urdf
 from imp_ros.core.scenario import ObjectSpec, Scenario
@@ -49,6 +51,24 @@ SKIN_CONTACT_STIFFNESS = 3.0e4
 SKIN_CONTACT_DAMPING = 100.0
 
 
+class BoundClient:
+    """PyBullet's functions bound to one physics server: ``client.stepSimulation()``.
+
+    As ``pybullet_utils.bullet_client.BulletClient``, which binds ``physicsClientId`` anew on every
+    attribute lookup (~5 µs here, ten lookups a physics step); this binds each function once.
+    """
+
+    def __init__(self, connection_mode: int) -> None:
+        self.client_id = pybullet.connect(connection_mode)
+
+    def __getattr__(self, name: str) -> Any:
+        attribute = getattr(pybullet, name)
+        if isinstance(attribute, types.BuiltinFunctionType):
+            attribute = functools.partial(attribute, physicsClientId=self.client_id)
+        setattr(self, name, attribute)
+        return attribute
+
+
 class SimWorld:
     """One PyBullet world stepping at ``time_step`` [s]."""
 
@@ -60,7 +80,7 @@ class SimWorld:
         time_step: float = 0.001,
         gui: bool = False,
     ) -> None:
-        self.client = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.client = BoundClient(pybullet.GUI if gui else pybullet.DIRECT)
         self.time_step = time_step
         self.time = 0.0
         client = self.client
@@ -87,12 +107,14 @@ class SimWorld:
             client.setCollisionFilterPair(self.robot, self.table, link, -1, enableCollision=0)
         self.specs = scenario.objects
         self.bodies = [self._add_object(obj, scenario.table.height) for obj in scenario.objects]
-        self._anchors = np.array([[o.x, o.y] for o in scenario.objects]).reshape(-1, 2)
+        self._anchor_lists = [(o.x, o.y) for o in scenario.objects]
         self._elastic = [i for i, o in enumerate(scenario.objects) if o.kind == "elastic"]
-        self._peak_force = np.zeros(len(self.bodies))
+        self._peak_force = [0.0] * len(self.bodies)
         self._body_slot = {body: i for i, body in enumerate(self.bodies)}
         self._mode = "torque"
         self._command = np.zeros(len(self.joint_indices))
+        self._command_list = self._command.tolist()
+        self._effort_list = self._effort_limits.tolist()
 
     # --- construction -------------------------------------------------------------------------
     def _index_joints(self) -> tuple[list[int], int]:
@@ -155,11 +177,13 @@ class SimWorld:
             self._release_motors()
             self._mode = "torque"
         self._command = np.clip(torques, -self._effort_limits, self._effort_limits)
+        self._command_list = self._command.tolist()
 
     def command_velocities(self, velocities: np.ndarray) -> None:
         """Joint velocity command [rad/s], tracked by stiff motors within the effort limits."""
         self._mode = "velocity"
         self._command = np.asarray(velocities, dtype=float)
+        self._command_list = self._command.tolist()
 
     def engage_brakes(self) -> None:
         """Hold the joints where they are (the robot's own protective stop)."""
@@ -170,39 +194,37 @@ class SimWorld:
         client = self.client
         for _ in range(count):
             if self._mode == "torque":
-                client.setJointMotorControlArray(
-                    self.robot, self.joint_indices, pybullet.TORQUE_CONTROL, forces=self._command.tolist()
-                )
+                client.setJointMotorControlArray(self.robot, self.joint_indices, pybullet.TORQUE_CONTROL,
+                                                 forces=self._command_list)
             else:
-                client.setJointMotorControlArray(
-                    self.robot,
-                    self.joint_indices,
-                    pybullet.VELOCITY_CONTROL,
-                    targetVelocities=self._command.tolist(),
-                    forces=self._effort_limits.tolist(),
-                )
+                client.setJointMotorControlArray(self.robot, self.joint_indices, pybullet.VELOCITY_CONTROL,
+                                                 targetVelocities=self._command_list, forces=self._effort_list)
             self._apply_springs()
             client.stepSimulation()
             self._record_contacts()
             self.time += self.time_step
 
     def _apply_springs(self) -> None:
+        client = self.client
         for i in self._elastic:
-            spec, body = self.specs[i], self.bodies[i]
-            position, _ = self.client.getBasePositionAndOrientation(body)
-            velocity, _ = self.client.getBaseVelocity(body)
-            force = -spec.stiffness * (np.array(position[:2]) - self._anchors[i]) - spec.damping * np.array(velocity[:2])
-            self.client.applyExternalForce(body, -1, [force[0], force[1], 0.0], position, pybullet.WORLD_FRAME)
+            spec, body, anchor = self.specs[i], self.bodies[i], self._anchor_lists[i]
+            position, _ = client.getBasePositionAndOrientation(body)
+            velocity, _ = client.getBaseVelocity(body)
+            force = [-spec.stiffness * (position[a] - anchor[a]) - spec.damping * velocity[a] for a in (0, 1)]
+            client.applyExternalForce(body, -1, [force[0], force[1], 0.0], position, pybullet.WORLD_FRAME)
 
     def _record_contacts(self) -> None:
         if not self.bodies:
             return
-        totals = np.zeros(len(self.bodies))
+        peak, slots = self._peak_force, self._body_slot
+        totals = [0.0] * len(self.bodies)
         for contact in self.client.getContactPoints(bodyA=self.robot):
-            slot = self._body_slot.get(contact[2])
+            slot = slots.get(contact[2])
             if slot is not None:
                 totals[slot] += contact[9]
-        np.maximum(self._peak_force, totals, out=self._peak_force)
+        for slot, total in enumerate(totals):
+            if total > peak[slot]:
+                peak[slot] = total
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint positions [rad], velocities [rad/s] and efforts [N·m] (commanded, or motor torque in velocity mode)."""
@@ -221,22 +243,26 @@ class SimWorld:
         rotation = np.array(self.client.getMatrixFromQuaternion(state[5])).reshape(3, 3)
         return np.array(state[4]), rotation
 
+    def object_positions(self) -> np.ndarray:
+        """True object positions (k, 3) [m], world frame."""
+        get = self.client.getBasePositionAndOrientation
+        return np.array([get(body)[0] for body in self.bodies], dtype=float).reshape(-1, 3)
+
+    def take_peak_forces(self) -> np.ndarray:
+        """The largest robot contact normal force [N] (k,) on each object since the previous take."""
+        peak, self._peak_force = self._peak_force, [0.0] * len(self.bodies)
+        return np.array(peak, dtype=float)
+
     def object_states(self) -> ObjectStates:
-        """True object poses and the peak contact force on each since the previous call."""
-        positions = np.zeros((len(self.bodies), 3))
-        yaws = np.zeros(len(self.bodies))
-        for i, body in enumerate(self.bodies):
-            position, orientation = self.client.getBasePositionAndOrientation(body)
-            positions[i] = position
-            yaws[i] = self.client.getEulerFromQuaternion(orientation)[2]
-        peak, self._peak_force = self._peak_force, np.zeros(len(self.bodies))
+        """True object poses and the peak contact force on each since the previous take."""
+        poses = [self.client.getBasePositionAndOrientation(body) for body in self.bodies]
         return ObjectStates(
             names=tuple(o.name for o in self.specs),
             kinds=tuple(o.kind for o in self.specs),
-            positions=positions,
-            yaws=yaws,
+            positions=np.array([p for p, _ in poses], dtype=float).reshape(-1, 3),
+            yaws=np.array([self.client.getEulerFromQuaternion(o)[2] for _, o in poses], dtype=float),
             radii=np.array([o.radius for o in self.specs]),
-            contact_force=peak,
+            contact_force=self.take_peak_forces(),
         )
 
     # --- sensing ------------------------------------------------------------------------------

@@ -11,6 +11,7 @@ F*_x, F*_y [N] are the planar force the planner asks for (eq. 34, F* = −∇U).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +27,14 @@ class ImpedanceGains:
     hold_frequency: float = 30.0
     posture_frequency: float = 4.0
     hold_stop_frequency: float = 60.0
+
+
+@functools.cache
+def _identity(size: int) -> np.ndarray:
+    """The (size, size) identity, read-only (made once: the control cycle is short)."""
+    identity = np.eye(size)
+    identity.flags.writeable = False
+    return identity
 
 
 def impedance_torques(
@@ -48,7 +57,7 @@ def impedance_torques(
     force[:2] += planar_force
     wp = gains.posture_frequency
     posture_torque = mass @ (wp * wp * (posture - state.joint_positions) - 2.0 * wp * state.joint_velocities)
-    null_projector_t = np.eye(state.joint_positions.size) - jac.T @ (mass_inv_jt @ task_inertia).T
+    null_projector_t = _identity(state.joint_positions.size) - jac.T @ (mass_inv_jt @ task_inertia).T
     return jac.T @ force + null_projector_t @ posture_torque + state.nonlinear_effects
 
 

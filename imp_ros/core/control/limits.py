@@ -7,7 +7,7 @@ import numpy as np
 
 def is_finite(values: np.ndarray) -> bool:
     """Whether every entry is a finite number (no NaN, no ±inf)."""
-    return bool(np.all(np.isfinite(values)))
+    return bool(np.isfinite(values).all())
 
 
 def clamp_norm(vector: np.ndarray, limit: float) -> np.ndarray:
@@ -18,7 +18,7 @@ def clamp_norm(vector: np.ndarray, limit: float) -> np.ndarray:
 
 def clamp_symmetric(values: np.ndarray, limits: np.ndarray) -> np.ndarray:
     """Each entry clipped to [−limit, limit]."""
-    return np.clip(values, -limits, limits)
+    return values.clip(-limits, limits)
 
 
 def scale_to_limits(velocities: np.ndarray, limits: np.ndarray) -> np.ndarray:
@@ -31,7 +31,7 @@ def velocity_limit_torques(
     velocities: np.ndarray, limits: np.ndarray, mass_matrix: np.ndarray, rate: float
 ) -> np.ndarray:
     """Braking torque [N·m] on joints faster than their limit [rad/s]: −M k (q̇ − clip(q̇))."""
-    excess = velocities - np.clip(velocities, -limits, limits)
+    excess = velocities - velocities.clip(-limits, limits)
     return -mass_matrix @ (rate * excess)
 
 

@@ -30,6 +30,6 @@ def tilt_error(rotation: np.ndarray) -> np.ndarray:
 
 def hold_error(state: RobotState, height: float) -> tuple[np.ndarray, np.ndarray]:
     """Errors of the held rows [z, ω_x, ω_y]: position/angle error [m, rad] and rate [m/s, rad/s]."""
-    error = np.concatenate(([height - state.tool_position[2]], tilt_error(state.tool_rotation)))
-    rate = np.concatenate(([state.tool_velocity[2]], state.tool_angular_velocity[:2]))
+    error = np.array([height - state.tool_position[2], *tilt_error(state.tool_rotation)])
+    rate = np.array([state.tool_velocity[2], *state.tool_angular_velocity[:2]])
     return error, rate

@@ -172,14 +172,15 @@ def from_si(
     distance = _taxel_shape(np.asarray(proximity_m, dtype=float), "proximity_m", cal)
     force = _taxel_shape(np.asarray(force_n, dtype=float), "force_n", cal)
     unbounded = distance == np.inf
-    _require_finite(cal, "proximity_m", np.where(unbounded, 0.0, distance))
+    bounded = np.where(unbounded, 0.0, distance)
+    _require_finite(cal, "proximity_m", bounded)
     _require_finite(cal, "force_n", force)
-    counts_p = np.rint(np.where(unbounded, 0.0, distance) / cal.proximity_gain + cal.proximity_offset)
+    counts_p = np.rint(bounded / cal.proximity_gain + cal.proximity_offset)
     beyond = unbounded | (counts_p > RAW_MAX)
     if proximity_range is not None:
         beyond |= distance > _taxel_shape(np.asarray(proximity_range, dtype=float), "proximity_range", cal)
-    raw_p = np.where(beyond, PROXIMITY_NONE, np.clip(counts_p, 0, RAW_MAX))
-    raw_f = np.clip(np.rint(force / cal.force_gain + cal.force_offset), 0, RAW_MAX)
+    raw_p = np.where(beyond, PROXIMITY_NONE, counts_p.clip(0, RAW_MAX))
+    raw_f = np.rint(force / cal.force_gain + cal.force_offset).clip(0, RAW_MAX)
     return raw_p.astype(np.uint16), raw_f.astype(np.uint16)
 
 

@@ -58,7 +58,7 @@ class JointStateHistory:
         if q.ndim != 1 or q.size == 0 or q.shape != expected:
             self.wrong_size += 1
             return False
-        if not (math.isfinite(stamp) and np.all(np.isfinite(q))):
+        if not (math.isfinite(stamp) and np.isfinite(q).all()):
             self.non_finite += 1
             return False
         if self._added and stamp <= self._stamps[self._window().stop - 1]:

@@ -46,7 +46,7 @@ class TaxelKinematics:
     def world_taxels(self, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions W_p [m] (N, 3) and unit normals W_n (N, 3) in the world frame at q [rad] (n,)."""
         q = np.asarray(joint_positions, dtype=float)
-        if q.shape != (self._model.nq,) or not np.all(np.isfinite(q)):
+        if q.shape != (self._model.nq,) or not np.isfinite(q).all():
             raise KinematicsError(f"joint positions: expected {self._model.nq} finite values, got {q.tolist()}")
         pin.forwardKinematics(self._model, self._data, q)
         positions = np.empty((self._count, 3))

@@ -258,8 +258,8 @@ class TaxelStream:
         with self._lock:
             index = self._robot_order(names)
             if index is None or values.shape != (len(names),) or rates.shape not in ((0,), values.shape) \
-                    or not math.isfinite(stamp) or not np.all(np.isfinite(values[index])) \
-                    or not np.all(np.isfinite(rates[index] if rates.size else 0.0)):
+                    or not math.isfinite(stamp) or not np.isfinite(values[index]).all() \
+                    or not np.isfinite(rates[index] if rates.size else 0.0).all():
                 self.counters.bad_joint_states += 1
                 return False
             state = np.concatenate([values[index], rates[index] if rates.size else np.zeros(len(index))])
@@ -323,7 +323,8 @@ class TaxelStream:
     def _finish(self, frame: SkinFrame, stamp: float, state: np.ndarray, proximity: np.ndarray, force: np.ndarray,
                 valid: np.ndarray) -> TaxelReading:
         """Steps 6–7, outside the lock (the kinematics is this thread's own)."""
-        q, v = np.split(state, 2)
+        half = len(state) // 2
+        q, v = state[:half], state[half:]
         positions, normals = self._kinematics.world_taxels(q)
         near = valid & (proximity < self.layout.proximity_range)
         contact = valid & (force > self.params.contact_force_threshold)

@@ -295,7 +295,7 @@ class ContactPairBuilder:
         """The reason the whole reading is rejected, or None."""
         values = (np.asarray(q, dtype=float), np.asarray(v, dtype=float), contact.positions, contact.normals,
                   contact.force)
-        if not math.isfinite(reading.stamp) or not all(np.all(np.isfinite(x)) for x in values):
+        if not math.isfinite(reading.stamp) or not all(np.isfinite(x).all() for x in values):
             return "nonfinite"
         if reading.stale:
             return "stale"
@@ -306,8 +306,8 @@ class ContactPairBuilder:
         p = self.params
         if self._invalid_near(reading, contact.positions):
             return "nonfinite"
-        if np.any(contact.normals[:, 2] < -p.table_normal_z) or \
-                np.any(contact.positions[:, 2] < self.table_height + p.table_clearance):
+        if (contact.normals[:, 2] < -p.table_normal_z).any() or \
+                (contact.positions[:, 2] < self.table_height + p.table_clearance).any():
             return "table"
         return None
 
@@ -319,7 +319,7 @@ class ContactPairBuilder:
             return False
         planar = reading.positions[invalid, :2]
         distance = np.linalg.norm(planar[:, None, :] - contact_positions[None, :, :2], axis=2)
-        return bool(np.any(~np.isfinite(distance)) or distance.min() <= self.params.cluster_separation)
+        return bool(not np.isfinite(distance).all() or distance.min() <= self.params.cluster_separation)
 
     def _continue(self, contact: TaxelReading, centroid: np.ndarray, normal: np.ndarray, q: np.ndarray,
                   taken: list[_Episode]) -> _Episode:

@@ -147,7 +147,7 @@ def regressors(displacement: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     if dx.ndim != 1 or v.shape != dx.shape:
         raise EstimationError(f"displacement and velocity: expected two 1-D arrays of one length, got shapes "
                               f"{dx.shape} and {v.shape}")
-    if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(v))):
+    if not (np.isfinite(dx).all() and np.isfinite(v).all()):
         raise EstimationError(f"displacement/velocity: non-finite values at pairs "
                               f"{np.flatnonzero(~(np.isfinite(dx) & np.isfinite(v))).tolist()}")
     return np.column_stack((dx, v, np.ones_like(dx)))
@@ -168,7 +168,7 @@ def relative_uncertainty(
     inverse_gram: (HᵀH)⁻¹; variance σ̂² [N²]; spans: (Δx [m], ẋ [m/s]); force_scale F_rms [N].
     A coefficient's contribution counts its standard error and its errors-in-variables bias.
     """
-    if not (0.0 < force_scale < math.inf and math.isfinite(variance) and np.all(np.isfinite(inverse_gram))):
+    if not (0.0 < force_scale < math.inf and math.isfinite(variance) and np.isfinite(inverse_gram).all()):
         return math.inf
     parts = [math.sqrt(max(variance * float(mean_regressor @ inverse_gram @ mean_regressor), 0.0))]
     for j, (span, noise) in enumerate(zip(spans, (params.displacement_noise, params.velocity_noise))):
@@ -240,7 +240,7 @@ def batch_estimate(displacement: np.ndarray, velocity: np.ndarray, force: np.nda
     y = np.asarray(force, dtype=float)
     if y.shape != (h.shape[0],):
         raise EstimationError(f"force: expected shape ({h.shape[0]},), got {y.shape}")
-    if not np.all(np.isfinite(y)):
+    if not np.isfinite(y).all():
         raise EstimationError(f"force: non-finite values at pairs {np.flatnonzero(~np.isfinite(y)).tolist()}")
     n = h.shape[0]
     q, factor = np.linalg.qr(np.vstack((h, np.zeros((max(3 - n, 0), 3)))))

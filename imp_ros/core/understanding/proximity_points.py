@@ -66,8 +66,7 @@ def surface_points(
     if not np.isfinite(z_table):
         raise ProximityInputError(f"z_table: expected a finite height [m], got {z_table!r}")
     pose_ok = np.isfinite(positions).all(axis=1) & np.isfinite(normals).all(axis=1)
-    with np.errstate(invalid="ignore"):
-        reading_ok = (proximity >= 0.0) & ~np.isnan(proximity)
+    reading_ok = proximity >= 0.0  # False for NaN
     invalid = ~(pose_ok & reading_ok & valid)
     near = ~invalid & np.isfinite(proximity)
     steep = near & (np.abs(normals[:, 2]) > np.sin(max_ray_slope))
