@@ -82,7 +82,7 @@ def bench_loop(seeds: tuple[int, ...] = (0, 6), duration: float = 8.0, repeats: 
             trace = run_closed_loop(scenario, time_limit=duration)
             costs.append(time.process_time() - start)
         simulated = trace.times[-1]
-        print(f"loop: random layout {seed} ({len(scenario.objects)} objects), {simulated:.1f} s simulated: "
+        print(f"loop: random layout {seed} ({len(scenario.objects)} objects), {simulated:.2f} s simulated: "
               f"{simulated / min(costs):.2f}x real time per CPU (CPU {min(costs):.2f} s best, "
               f"{np.median(costs):.2f} s median of {repeats})")
 

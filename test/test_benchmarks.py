@@ -14,5 +14,5 @@ def test_the_loop_benchmark_prints_sim_seconds_per_cpu_second_of_the_runs_it_mad
                          r"\(CPU ([\d.]+) s best, ([\d.]+) s median of 2\)", line)
     assert found, line
     simulated, speed, best, median = map(float, found.groups())
-    assert abs(simulated - 0.3) < 0.01
-    assert best <= median and abs(speed - simulated / best) <= 0.006  # printed to 0.01
+    assert 0.28 <= simulated <= 0.3  # the last planner tick before the limit
+    assert best <= median and abs(speed - simulated / best) <= 0.02  # each printed to 0.01

@@ -153,7 +153,7 @@ class _Episode:
 def horizontal_unit(vectors: np.ndarray) -> np.ndarray:
     """The table-plane parts (k, 2) of vectors (k, 3), normalised (zero where there is none)."""
     planar = vectors[:, :2]
-    norms = np.linalg.norm(planar, axis=1, keepdims=True)
+    norms = np.sqrt(vectors[:, 0] * vectors[:, 0] + vectors[:, 1] * vectors[:, 1])[:, None]  # np.linalg.norm's sum
     return np.divide(planar, norms, out=np.zeros_like(planar), where=norms > 1e-9)
 
 
@@ -192,7 +192,13 @@ def material_point_motion(robot: RobotModel, data: pin.Data, frame: int, q: np.n
     placement = pin.updateFramePlacement(robot.model, data, frame)
     point = placement.rotation @ local + placement.translation
     twist = pin.getFrameVelocity(robot.model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-    return point, twist.linear + np.cross(twist.angular, point - placement.translation)
+    return point, twist.linear + cross(twist.angular, point - placement.translation)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors, as ``np.cross`` computes it (the same products and differences), without
+    its general-case overhead (~0.25 ms a call in the control loop)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 class ContactPairBuilder:
