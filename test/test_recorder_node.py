@@ -189,6 +189,27 @@ def test_a_starved_recorder_stopped_after_its_publishers_had_their_acknowledgeme
     assert stamps[-1] == published.joint_stamps[-1], f'{len(published.joint_stamps)} published, {len(stamps)} recorded'
 
 
+def test_a_starved_recorder_stopped_with_its_publishers_still_up_records_their_last_messages(
+        graph: Graph, tmp_path: Path) -> None:
+    """Every node stopped at once (the bringup died: PR_SET_PDEATHSIG): the recorder's backlog is still
+    on its way from publishers that wait for their acknowledgements before they go."""
+    bag = tmp_path / 'bag'
+    recorder = graph.start_recorder(tmp_path, '-p', f'output:={bag}')
+    published = publish(graph, tmp_path, recorder, seconds=3.0, depth=STREAM_DEPTH, stall_last=1.5)
+    recorder.send_signal(signal.SIGCONT)
+    recorder.send_signal(signal.SIGINT)  # with the publishers, not after them
+    assert wait_for_acknowledgements(graph.node) == []  # what each node does when it stops
+    for publisher in list(graph.node.publishers):
+        if publisher.topic_name in ('/joint_states', '/chatter'):
+            graph.node.destroy_publisher(publisher)  # the node is gone
+    assert recorder.wait(PROCESS_TIMEOUT) == 0, log_of(tmp_path)
+    token = published.strings[0][1].split()[0]
+
+    stamps = recorded_joint_stamps(bag, token)
+    assert set(s for s in published.joint_stamps if s >= published.settled) <= set(stamps)
+    assert stamps[-1] == published.joint_stamps[-1], f'{len(published.joint_stamps)} published, {len(stamps)} recorded'
+
+
 def test_recorder_sigkill_leaves_bag_up_to_last_checkpoint(graph: Graph, tmp_path: Path) -> None:
     bag = tmp_path / 'bag'
     recorder = graph.start_recorder(tmp_path, '-p', f'output:={bag}', '-p', 'checkpoint_period:=1.0')

@@ -5,8 +5,9 @@ subscribed with raw (CDR) delivery; each message is written with its receive tim
 node clock (sim time when ``use_sim_time`` is true). The bag is checkpointed every
 ``checkpoint_period`` seconds of steady time (see :mod:`imp_ros.bag.writer`), so a SIGKILL
 loses at most that much; SIGINT or SIGTERM closes a complete bag, after writing what its
-subscriptions still hold (``drain``: a recorder that fell behind has a backlog; the bringup stops
-it last, once every other node had its messages acknowledged, ``runner.wait_for_acknowledgements``).
+subscriptions still hold and what their publishers still send (``drain``: a recorder that fell behind
+has a backlog; the bringup stops it last, once every other node had its messages acknowledged,
+``runner.wait_for_acknowledgements``, and a recorder stopped with the others drains until they are gone).
 
 Parameters (``config/recorder.yaml``): ``output``, ``checkpoint_period``, ``include_rosout``.
 Publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at 1 Hz: messages and bytes
@@ -39,6 +40,7 @@ DISCOVERY_PERIOD = 0.5  # s, steady clock
 DIAGNOSTICS_PERIOD = 1.0  # s, steady clock
 DRAIN_IDLE_LOOKS = 3  # the backlog is written once this many sweeps in a row found no message
 DRAIN_LIMIT = 5.0  # s wall, the longest drain (publishers still running add to the backlog)
+DRAIN_POLL = 0.01  # s wall between the drain's sweeps while nothing came and other publishers are up
 QUEUE_DEPTH = STREAM_DEPTH  # messages kept per subscription: 10 s of joint states if the recorder falls behind
 
 
@@ -235,14 +237,26 @@ class RecorderNode(Node):
         self.diagnostics.publish(array)
 
     def drain(self, limit: float = DRAIN_LIMIT) -> None:
-        """Write what the subscriptions hold: take from each directly (``take_pending``) until
-        ``DRAIN_IDLE_LOOKS`` sweeps in a row find nothing, at most ``limit`` [s] (publishers still
-        running add to the backlog)."""
+        """Write what the subscriptions hold and what is still on its way: take from each directly
+        (``take_pending``) until ``DRAIN_IDLE_LOOKS`` sweeps in a row find nothing and no other node
+        publishes on a recorded topic, at most ``limit`` [s]. Stopped last (the bringup's order), the
+        recorder finds its publishers gone; stopped with them (the bringup died, every node got its
+        SIGINT at once), it takes their last messages until they go, once their acknowledgements came."""
         deadline = time.monotonic() + limit
         idle = 0
-        while idle < DRAIN_IDLE_LOOKS and time.monotonic() < deadline:
+        while time.monotonic() < deadline:
             taken = sum(take_pending(subscription) for subscription in self.subscriptions)
             idle = 0 if taken else idle + 1
+            if idle >= DRAIN_IDLE_LOOKS:
+                if not self.others_publish():
+                    return
+                time.sleep(DRAIN_POLL)
+
+    def others_publish(self) -> bool:
+        """Whether a node other than this one publishes on a recorded topic (DDS discovery's view)."""
+        me = (self.get_name(), self.get_namespace())
+        return any((p.node_name, p.node_namespace) != me
+                   for c in self.bag.connections for p in self.get_publishers_info_by_topic(c.topic))
 
     def close(self) -> None:
         """Close the bag (complete: summary and indexes) and log what it holds."""
