@@ -16,7 +16,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 
-from imp_ros.bag.reader import diagnostics_history, joint_states_arrays, read_topic, topic_counts
+from imp_ros.bag.reader import (diagnostics_history, joint_state_rows, joint_states_arrays, read_topic, read_topics,
+                                 topic_counts)
 from imp_ros.bag.typestore import make_typestore
 from imp_ros.bag.writer import CHECKPOINT_FOOTER, BagWriteError, RunBagWriter
 
@@ -252,3 +253,17 @@ def test_older_timestamp_and_unknown_type_are_refused(tmp_path: Path) -> None:
 def test_writer_imports_no_rclpy(tmp_path: Path) -> None:
     code = 'import sys, imp_ros.bag.writer, imp_ros.bag.reader; assert "rclpy" not in sys.modules'
     assert os.system(f'{sys.executable} -c \'{code}\'') == 0
+
+
+def test_read_topics_gives_each_topic_as_read_topic_does_and_none_for_a_topic_the_bag_lacks() -> None:
+    bag = Path(__file__).resolve().parents[1] / 'bags' / 'movable_on_line'
+    wanted = ('/planner/intent', '/ground_truth/objects', '/no/such/topic')
+    found = read_topics(bag, wanted)
+    assert list(found) == list(wanted) and found['/no/such/topic'] == []
+    for topic in wanted[:2]:
+        alone = read_topic(bag, topic)
+        assert alone and [t for t, _ in found[topic]] == [t for t, _ in alone]
+        assert repr(found[topic][-1][1]) == repr(alone[-1][1])  # the same message (arrays: no ==)
+    assert read_topics(bag, ('/no/such/topic',)) == {'/no/such/topic': []}  # not every topic of the bag
+    stamps, positions, _, _ = joint_state_rows(read_topics(bag, ('/joint_states',))['/joint_states'], 'shipped bag')
+    assert stamps.shape == (0,) and positions.shape == (0, 0)  # this small bag has no joint states: no rows

@@ -48,6 +48,22 @@ def read_topic(bag: Path, topic: str) -> list[tuple[int, object]]:
         ]
 
 
+def read_topics(bag: Path, topics: tuple[str, ...]) -> dict[str, list[tuple[int, object]]]:
+    """Every message of each of ``topics`` (none for a topic the bag lacks), in time order, from one
+    opening of the bag and one pass over it (opening the MCAP bag of a 15 s run costs ~0.5 s).
+
+    Returns:
+        topic → ``(timestamp [ns], message)`` pairs, as ``read_topic``.
+    """
+    found: dict[str, list[tuple[int, object]]] = {topic: [] for topic in topics}
+    with open_bag(bag) as reader:
+        connections = [c for c in reader.connections if c.topic in found]
+        if connections:  # none given to messages() would mean all of them
+            for conn, timestamp, raw in reader.messages(connections=connections):
+                found[conn.topic].append((timestamp, reader.deserialize(raw, conn.msgtype)))
+    return found
+
+
 def status_values(status: object) -> dict[str, str]:
     """The key/value pairs of one diagnostic_msgs/DiagnosticStatus (from a bag or a live message)."""
     return {kv.key: kv.value for kv in status.values}
@@ -88,14 +104,19 @@ def joint_states_arrays(
         TopicNotInBagError: The bag has no such topic.
         ValueError: The joint names change between messages (row ``i`` in the message).
     """
-    messages = read_topic(bag, topic)
+    return joint_state_rows(read_topic(bag, topic), f'{bag} {topic}')
+
+
+def joint_state_rows(messages: list[tuple[int, object]], source: str
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``joint_states_arrays`` of JointState messages already read (``source`` names them in errors)."""
     names = list(messages[0][1].name) if messages else []
     n = len(names)
     stamps = np.empty(len(messages))
     fields = np.full((3, len(messages), n), np.nan)
     for i, (_, msg) in enumerate(messages):
         if list(msg.name) != names:
-            msg_text = f'{bag} {topic}: message {i} has joints {list(msg.name)}, not {names}.'
+            msg_text = f'{source}: message {i} has joints {list(msg.name)}, not {names}.'
             raise ValueError(msg_text)
         stamps[i] = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         for k, values in enumerate((msg.position, msg.velocity, msg.effort)):

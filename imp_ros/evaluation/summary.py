@@ -29,13 +29,14 @@ from typing import Any
 
 import numpy as np
 
-from imp_ros.bag.reader import TopicNotInBagError, joint_states_arrays, read_topic
+from imp_ros.bag.reader import joint_state_rows, read_topics
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import RobotConfig, load_robot_config
 from imp_ros.core.scenario import Scenario
 from imp_ros.evaluation.free_space import FreeSpaceError, scenario_free_space
 
 OUTCOMES = ("reached", "failed", "timeout", "aborted")
+JOINT_STATES_TOPIC = "/joint_states"
 GROUND_TRUTH_TOPIC = "/ground_truth/objects"
 OBJECTS_TOPIC = "/understanding/objects"
 MODELS_TOPIC = "/understanding/contact_models"
@@ -156,14 +157,6 @@ def _stamp(msg: Any) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def _optional_topic(bag: Path, topic: str) -> list[tuple[int, object]]:
-    """read_topic, or no messages when the bag lacks the topic."""
-    try:
-        return read_topic(bag, topic)
-    except TopicNotInBagError:
-        return []
-
-
 def objects_from_truth(messages: list[tuple[int, object]]) -> dict[str, ObjectTruth]:
     """Per-object ground truth from /ground_truth/objects messages (an object missing from a message has no row)."""
     rows: dict[str, list[tuple[float, float, float, float]]] = {}
@@ -231,23 +224,21 @@ def trace_from_bag(bag: Path, robot: RobotModel) -> RunTrace:
     """Tool path and speeds from /joint_states, contacts and object motion from the ground truth,
     the understanding's tracks and models and the planner's intent; a topic not in the bag leaves
     its part empty."""
-    try:
-        stamps, positions, velocities, _ = joint_states_arrays(bag)
-    except TopicNotInBagError:
-        stamps, positions, velocities = np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0))
+    topics = read_topics(bag, (JOINT_STATES_TOPIC, GROUND_TRUTH_TOPIC, OBJECTS_TOPIC, MODELS_TOPIC, INTENT_TOPIC))
+    stamps, positions, velocities, _ = joint_state_rows(topics[JOINT_STATES_TOPIC], f"{bag} {JOINT_STATES_TOPIC}")
     tool = np.zeros((len(stamps), 3))
     speeds = np.zeros(len(stamps))
     for i, (q, v) in enumerate(zip(positions, velocities)):
         tool[i], velocity = robot.tool_motion(q, v)
         speeds[i] = float(np.linalg.norm(velocity[:2]))
-    truth = objects_from_truth(_optional_topic(bag, GROUND_TRUTH_TOPIC))
+    truth = objects_from_truth(topics[GROUND_TRUTH_TOPIC])
     force = {name: float(max(0.0, np.nanmax(o.force, initial=0.0))) for name, o in truth.items()}
     start = {name: (float(o.xy[0, 0]), float(o.xy[0, 1])) for name, o in truth.items()}
     end = {name: (float(o.xy[-1, 0]), float(o.xy[-1, 1])) for name, o in truth.items()}
     return RunTrace(stamps, tool, speeds, force, start, end, truth,
-                    tracks_from_messages(_optional_topic(bag, OBJECTS_TOPIC)),
-                    last_models(_optional_topic(bag, MODELS_TOPIC)),
-                    intent_from_messages(_optional_topic(bag, INTENT_TOPIC)))
+                    tracks_from_messages(topics[OBJECTS_TOPIC]),
+                    last_models(topics[MODELS_TOPIC]),
+                    intent_from_messages(topics[INTENT_TOPIC]))
 
 
 def contact_episodes(
