@@ -68,6 +68,12 @@ class BoundClient:
         setattr(self, name, attribute)
         return attribute
 
+    def __del__(self) -> None:
+        """Disconnect a server still connected (as BulletClient does): a world not closed frees it."""
+        client_id = self.__dict__.get("client_id")
+        if client_id is not None and pybullet.isConnected(physicsClientId=client_id):
+            pybullet.disconnect(physicsClientId=client_id)
+
 
 class SimWorld:
     """One PyBullet world stepping at ``time_step`` [s]."""
@@ -107,13 +113,13 @@ class SimWorld:
             client.setCollisionFilterPair(self.robot, self.table, link, -1, enableCollision=0)
         self.specs = scenario.objects
         self.bodies = [self._add_object(obj, scenario.table.height) for obj in scenario.objects]
-        self._anchor_lists = [(o.x, o.y) for o in scenario.objects]
+        self._anchors = [(o.x, o.y) for o in scenario.objects]
         self._elastic = [i for i, o in enumerate(scenario.objects) if o.kind == "elastic"]
         self._peak_force = [0.0] * len(self.bodies)
         self._body_slot = {body: i for i, body in enumerate(self.bodies)}
         self._mode = "torque"
         self._command = np.zeros(len(self.joint_indices))
-        self._command_list = self._command.tolist()
+        self._command_list = self._command.tolist()  # as PyBullet takes them, made once per command
         self._effort_list = self._effort_limits.tolist()
 
     # --- construction -------------------------------------------------------------------------
@@ -207,7 +213,7 @@ class SimWorld:
     def _apply_springs(self) -> None:
         client = self.client
         for i in self._elastic:
-            spec, body, anchor = self.specs[i], self.bodies[i], self._anchor_lists[i]
+            spec, body, anchor = self.specs[i], self.bodies[i], self._anchors[i]
             position, _ = client.getBasePositionAndOrientation(body)
             velocity, _ = client.getBaseVelocity(body)
             force = [-spec.stiffness * (position[a] - anchor[a]) - spec.damping * velocity[a] for a in (0, 1)]
