@@ -1,10 +1,13 @@
-"""Shared fixtures: an isolated ROS environment per test run, node graphs that always end, and
-reproducible property tests (hypothesis derandomized, no example database: CI runs what ran here)."""
+"""Shared fixtures: an isolated ROS environment per test run (and per pytest-xdist worker), node graphs
+that always end, tests marked ``alone`` that run with nothing beside them, and reproducible property
+tests (hypothesis derandomized, no example database: CI runs what ran here)."""
 
 from __future__ import annotations
 
+import fcntl
 import os
 import random
+import shutil
 import subprocess
 import tempfile
 import time
@@ -23,10 +26,18 @@ from imp_ros.launch.processes import NodeProcess, NodeSpec, stop_all
 REPO = Path(__file__).resolve().parents[1]
 
 
+def _worker_index() -> int:
+    """The index of this pytest-xdist worker (``gw3``: 3); 0 in a run without workers."""
+    return int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:])
+
+
 def _isolate_ros() -> None:
-    """A domain id of this run's own (unless the caller set one), localhost-only discovery, the project's Fast DDS profile."""
-    if "ROS_DOMAIN_ID" not in os.environ:
-        os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+    """A domain id of this run's own (the caller's, else a random one in 1..100; each further xdist
+    worker takes the next one, wrapping within 1..100), localhost-only discovery, the project's Fast
+    DDS profile."""
+    base = int(os.environ.get("ROS_DOMAIN_ID") or random.SystemRandom().randint(1, 100))
+    index = _worker_index()
+    os.environ["ROS_DOMAIN_ID"] = str((base - 1 + index) % 100 + 1 if index else base)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="imp_ros_test_logs_"))
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
@@ -36,6 +47,48 @@ def _isolate_ros() -> None:
 _isolate_ros()
 settings.register_profile("imp_ros", derandomize=True, database=None, deadline=None)
 settings.load_profile("imp_ros")
+
+# The folder of the run's two lock files (``machine_turn``): made by the process that starts the run
+# (pytest itself, or xdist's controller, before it starts its workers, which inherit it).
+LOCKS = "IMP_TEST_LOCKS"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        os.environ[LOCKS] = tempfile.mkdtemp(prefix="imp_ros_test_locks_")
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        shutil.rmtree(os.environ.pop(LOCKS), ignore_errors=True)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Modules with a test marked ``alone`` first, each module's tests kept together and in order:
+    they wait for each other anyway, and the long in-process modules (which run workers of their own)
+    then finish the run, not a lone real-time test that waits for one of them."""
+    alone_modules = {item.module for item in items if item.get_closest_marker("alone")}
+    items.sort(key=lambda item: item.module not in alone_modules)
+
+
+@contextmanager
+def machine_turn(folder: Path, alone: bool) -> Iterator[None]:
+    """Hold the machine for one test: shared with the tests of the other workers, or, ``alone``, to
+    itself. An ``alone`` test first takes the turn, so that no other test starts, then waits for the
+    running ones to end (flock on two files: it is not starved by a stream of shared holders)."""
+    with open(folder / "turn", "a") as turn, open(folder / "machine", "a") as machine:
+        fcntl.flock(turn, fcntl.LOCK_EX if alone else fcntl.LOCK_SH)
+        fcntl.flock(machine, fcntl.LOCK_EX if alone else fcntl.LOCK_SH)
+        if not alone:
+            fcntl.flock(turn, fcntl.LOCK_UN)
+        yield  # closing the files lets go of both locks
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
+    """Each test (with the module fixtures it sets up or tears down) in its turn on the machine."""
+    with machine_turn(Path(os.environ[LOCKS]), alone=item.get_closest_marker("alone") is not None):
+        return (yield)
 
 
 @pytest.fixture(scope="session")

@@ -369,6 +369,7 @@ def clock_seconds(received: Received) -> list[float]:
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_imp_replay_publishes_the_bag_in_order_with_a_clock(ros, tmp_path: Path):
     from rclpy.qos import DurabilityPolicy
     from rosgraph_msgs.msg import Clock
@@ -400,6 +401,7 @@ def test_imp_replay_publishes_the_bag_in_order_with_a_clock(ros, tmp_path: Path)
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_imp_replay_rate_4_is_four_times_faster_and_exclude_leaves_a_topic_out(ros, tmp_path: Path):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
@@ -421,6 +423,7 @@ def test_imp_replay_rate_4_is_four_times_faster_and_exclude_leaves_a_topic_out(r
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_imp_replay_replays_the_recorded_clock_and_stops_on_sigint(ros, tmp_path: Path):
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String

@@ -21,7 +21,7 @@ from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
 from imp_ros.nodes.conversions import to_seconds, to_time_msg
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.alone]
 
 STAMP = 1.0  # s, robot time of the one joint state
 

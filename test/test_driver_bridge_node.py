@@ -152,6 +152,7 @@ def test_status_bits_are_the_message_constants():
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Graph, ros) -> None:
     port = free_udp_port()
     with UdpSender(LOOPBACK, port) as sender:  # drops (counted) until the bridge listens
@@ -212,6 +213,7 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_serial_frames_through_a_pty_pair_become_taxels(graph: Graph, ros) -> None:
     master, slave = os.openpty()
     try:
@@ -255,6 +257,7 @@ def test_serial_frames_through_a_pty_pair_become_taxels(graph: Graph, ros) -> No
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 @pytest.mark.parametrize("overrides, named", [
     ({"transport": "carrier_pigeon"}, "parameter 'transport' must be one of"),
     ({"transport": "serial", "serial_device": "/dev/no_such_tty"}, "serial_device"),

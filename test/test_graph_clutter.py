@@ -16,6 +16,7 @@ REPO = Path(__file__).resolve().parents[1]
 MAX_FORCE = 30.0  # N, no contact force above it
 INITIAL_FORCE = 1.5  # N, the first touch of any object
 MOVED = 0.01  # m, a movable object counts as displaced beyond this
+CLUTTER_SCENARIOS = ("fixed_on_line", "movable_on_line", "elastic_on_line", "wall_with_gap", "cabinet")
 
 
 def run_scenario(name: str, folder: Path) -> dict:
@@ -28,7 +29,7 @@ def run_scenario(name: str, folder: Path) -> dict:
 
 
 @pytest.mark.graph
-@pytest.mark.parametrize("name", ["fixed_on_line", "movable_on_line", "elastic_on_line", "wall_with_gap", "cabinet"])
+@pytest.mark.parametrize("name", CLUTTER_SCENARIOS)
 def test_the_target_behind_an_object_is_reached_by_touch_gently_and_the_object_understood(name, tmp_path):
     summary = run_scenario(name, tmp_path / "run")
     assert summary["outcome"] == "reached", summary["log"]

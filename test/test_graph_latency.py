@@ -41,6 +41,7 @@ def real_time_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_the_bag_of_a_real_time_run_has_every_topic_from_its_start(real_time_bag: Path) -> None:
     """The fake hardware holds time at 0 until the recorder subscribes to every published topic
     (``wait_for_recorder``): before, a real-time bag began 0.5–1.8 s late on the controller's,
@@ -62,6 +63,7 @@ def test_the_bag_of_a_real_time_run_has_every_topic_from_its_start(real_time_bag
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_controller_reports_a_finite_positive_reaction_latency_in_a_real_time_run_with_a_contact(
         real_time_bag: Path) -> None:
     bag = real_time_bag
@@ -99,6 +101,7 @@ class HardwareDiagnostics:
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_the_fake_hardware_paced_at_half_runs_one_sim_second_per_two_wall_seconds(graph: Graph) -> None:
     graph.start(node_spec("fake_hardware", scenario="movable_on_line", realtime_factor=0.5))
     with ros_participant(HardwareDiagnostics) as hardware:

@@ -56,6 +56,7 @@ def run(folder: Path, graph: Path) -> tuple[dict, list[tuple], str]:
 
 
 @pytest.mark.graph
+@pytest.mark.alone
 def test_a_lockstep_run_with_contact_is_the_same_on_a_loaded_machine(tmp_path: Path) -> None:
     graph = plain_graph(tmp_path / "graph.yaml")
     idle, idle_intents, idle_log = run(tmp_path / "idle", graph)

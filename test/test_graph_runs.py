@@ -38,6 +38,15 @@ def _node_pids_of(bag: Path) -> list[int]:
     return pids
 
 
+def _node_name(pid: int) -> str:
+    """The node module a process runs (``imp_ros.nodes.<name>``), or what is left of its command line."""
+    try:
+        words = (Path("/proc") / str(pid) / "cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return "gone"
+    return next((w.decode() for w in words if w.startswith(b"imp_ros.nodes.")), b" ".join(words).decode())
+
+
 @pytest.mark.graph
 def test_default_scenario_reaches_every_target_and_records_a_readable_bag(tmp_path: Path) -> None:
     run = tmp_path / "run"
@@ -132,10 +141,10 @@ def test_bringup_killed_by_sigkill_leaves_a_complete_bag_and_no_node_behind(tmp_
     deadline = time.monotonic() + 20
     while _node_pids_of(run / "bag") and time.monotonic() < deadline:
         time.sleep(0.2)
-    leftover = _node_pids_of(run / "bag")
+    leftover = {pid: _node_name(pid) for pid in _node_pids_of(run / "bag")}
     for pid in leftover:
         os.kill(pid, signal.SIGKILL)
-    assert not leftover, "nodes outlived their bringup"
+    assert not leftover, f"nodes outlived their bringup by 20 s: {leftover}"
     with AnyReader([run / "bag"], default_typestore=make_typestore()) as reader:
         joint_states = [c for c in reader.connections if c.topic == "/joint_states"]
         assert joint_states and sum(c.msgcount for c in joint_states) > 500

@@ -20,7 +20,7 @@ from imp_ros.bag.reader import joint_states_arrays, status_values
 from imp_ros.core.control.robot_model import RobotModel
 from imp_ros.core.robot_config import load_robot_config
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.alone]
 
 
 class Probe:

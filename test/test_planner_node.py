@@ -30,7 +30,7 @@ from imp_ros.nodes.conversions import to_seconds, to_time_msg
 from imp_ros.nodes.planner import FORCE_SCALE, MARKER_COLOURS, planner_markers
 from imp_ros.nodes.skin_messages import to_msg
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.alone]
 
 STATE_PERIOD = 0.002  # s
 FRAME_PERIOD = 0.005  # s

@@ -34,6 +34,7 @@ JOINT_RATE = 200.0  # Hz
 STRING_EVERY = 10  # one String per this many JointStates (20 Hz)
 DISCOVERY_ALLOWANCE = 0.5  # s after the first match during which losses are allowed
 PROCESS_TIMEOUT = 10.0  # s
+pytestmark = pytest.mark.alone  # a 200 Hz stream on the wall clock, and a recorder stalled on purpose
 
 
 @dataclass

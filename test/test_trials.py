@@ -1,5 +1,6 @@
-"""The perception–motion loop in-process (imp_ros/sim/closed_loop.py) on the shipped clutter scenarios,
-judged by the issue's properties (imp_ros/sim/trial.py); and the judge itself on made-up traces."""
+"""The perception–motion loop in-process (imp_ros/sim/closed_loop.py) on the shipped clutter scenario
+that the graph's test does not run, judged by the issue's properties (imp_ros/sim/trial.py); and the
+judge itself on made-up traces."""
 
 from __future__ import annotations
 
@@ -15,11 +16,11 @@ from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario
 from imp_ros.core.planning.belief import Contact
 from imp_ros.sim.closed_loop import LoopTrace, contacts_on
-from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, TrialVerdict, judge, run_trials, seed_list
+from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, judge, run_trials, seed_list
 
 ROBOT = load_robot_config()
-SHIPPED = ("movable_on_line", "fixed_on_line", "elastic_on_line", "wall_with_gap", "cabinet",
-           "three_objects")  # the last one's objects are 20 cm tall: the wrist meets them first
+# the other shipped clutter scenarios run as the graph's processes, on the same core (test_graph_clutter.py)
+IN_PROCESS = ("three_objects",)  # its objects are 20 cm tall: the wrist meets them first
 
 
 def shipped(name: str):
@@ -74,21 +75,13 @@ def test_a_clean_run_passes_and_its_free_space_grows_when_the_door_is_pushed_awa
     assert verdict.free_space["growth_percent"] > 0.0
 
 
-@pytest.fixture(scope="module")
-def shipped_verdicts() -> dict[str, TrialVerdict]:
-    """Every shipped clutter scenario's verdict, run on two worker processes."""
-    return dict(zip(SHIPPED, run_trials([shipped(name) for name in SHIPPED], workers=2)))
-
-
-@pytest.mark.parametrize("name", SHIPPED)
-def test_every_shipped_clutter_scenario_is_solved_by_touch_in_process(name, shipped_verdicts):
-    verdict = shipped_verdicts[name]
+@pytest.mark.parametrize("name", IN_PROCESS)
+def test_a_shipped_clutter_scenario_is_solved_by_touch_in_process(name):
+    verdict = next(run_trials([shipped(name)], workers=1))
     assert verdict.passed, verdict.failures()
     touched = [o for o in verdict.objects if o.touched]
     assert touched, "an object is on the way"
     assert all(o.displacement > 0.01 for o in touched if o.kind == "movable")
-    if name == "cabinet":
-        assert verdict.free_space["growth_percent"] > 0.0, verdict.free_space
 
 
 def test_trials_on_worker_processes_give_the_verdicts_of_one_process_in_order():

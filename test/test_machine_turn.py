@@ -1,0 +1,61 @@
+"""The suite's turns on the machine (conftest.machine_turn): tests run side by side on pytest-xdist
+workers, and one marked ``alone`` waits for the running ones, then runs with none beside it."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+from conftest import machine_turn
+
+SETTLE = 0.3  # s: long enough for a thread that could take its turn to have taken it
+
+
+class Holder(threading.Thread):
+    """A test on a worker of its own: takes its turn, says so, holds it until released."""
+
+    def __init__(self, folder: Path, alone: bool) -> None:
+        super().__init__(daemon=True)
+        self.folder, self.alone = folder, alone
+        self.entered, self.release = threading.Event(), threading.Event()
+
+    def run(self) -> None:
+        with machine_turn(self.folder, self.alone):
+            self.entered.set()
+            self.release.wait(10.0)
+
+
+def started(folder: Path, alone: bool) -> Holder:
+    holder = Holder(folder, alone)
+    holder.start()
+    time.sleep(SETTLE)
+    return holder
+
+
+def finish(holder: Holder) -> None:
+    holder.release.set()
+    holder.join(5.0)
+    assert not holder.is_alive()
+
+
+def test_shared_turns_run_side_by_side(tmp_path: Path) -> None:
+    first, second = started(tmp_path, alone=False), started(tmp_path, alone=False)
+    assert first.entered.is_set() and second.entered.is_set()
+    finish(first)
+    finish(second)
+
+
+def test_an_alone_test_waits_for_the_running_one_and_goes_before_a_later_one(tmp_path: Path) -> None:
+    running = started(tmp_path, alone=False)
+    alone = started(tmp_path, alone=True)
+    assert not alone.entered.is_set(), "it waits for the test already running"
+    later = started(tmp_path, alone=False)
+    assert not later.entered.is_set(), "a test that comes after it does not start"
+    finish(running)
+    assert alone.entered.wait(5.0)
+    time.sleep(SETTLE)
+    assert not later.entered.is_set(), "nothing runs beside it"
+    finish(alone)
+    assert later.entered.wait(5.0)
+    finish(later)
