@@ -1,6 +1,7 @@
 """Shared fixtures: an isolated ROS environment per test run (and per pytest-xdist worker), node graphs
-that always end, tests marked ``alone`` that run with nothing beside them, and reproducible property
-tests (hypothesis derandomized, no example database: CI runs what ran here)."""
+that always end, each test's turn on the machine (``alone`` ones with nothing beside them,
+``background`` ones at idle priority beside anything), and reproducible property tests (hypothesis
+derandomized, no example database: CI runs what ran here)."""
 
 from __future__ import annotations
 
@@ -63,31 +64,59 @@ def pytest_unconfigure(config: pytest.Config) -> None:
         shutil.rmtree(os.environ.pop(LOCKS), ignore_errors=True)
 
 
+TURNS = ("background", "alone", "shared")  # a test's turn on the machine (``turn_of``), in the order they start
+
+
+def turn_of(item: pytest.Item) -> str:
+    """``alone`` or ``background`` (marked so), else ``shared``."""
+    return next((turn for turn in TURNS if item.get_closest_marker(turn)), "shared")
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Modules with a test marked ``alone`` first, each module's tests kept together and in order:
-    they wait for each other anyway, and the long in-process modules (which run workers of their own)
-    then finish the run, not a lone real-time test that waits for one of them."""
-    alone_modules = {item.module for item in items if item.get_closest_marker("alone")}
-    items.sort(key=lambda item: item.module not in alone_modules)
+    """Whole modules, each in its order: those with a ``background`` test first, then those with an
+    ``alone`` test, then the rest. The long in-process computations then fill the cores that the
+    real-time tests, one at a time, leave idle."""
+    turns = {}
+    for item in items:
+        turns[item.module] = min(turns.get(item.module, "shared"), turn_of(item), key=TURNS.index)
+    items.sort(key=lambda item: TURNS.index(turns[item.module]))
 
 
 @contextmanager
-def machine_turn(folder: Path, alone: bool) -> Iterator[None]:
-    """Hold the machine for one test: shared with the tests of the other workers, or, ``alone``, to
-    itself. An ``alone`` test first takes the turn, so that no other test starts, then waits for the
-    running ones to end (flock on two files: it is not starved by a stream of shared holders)."""
-    with open(folder / "turn", "a") as turn, open(folder / "machine", "a") as machine:
-        fcntl.flock(turn, fcntl.LOCK_EX if alone else fcntl.LOCK_SH)
+def idle_priority() -> Iterator[None]:
+    """This thread, and every process it starts meanwhile, at SCHED_IDLE: the CPU only when nothing
+    else wants it. Then the thread's scheduling as it was."""
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, policy, param)
+
+
+@contextmanager
+def machine_turn(folder: Path, turn: str) -> Iterator[None]:
+    """Hold the machine for one test. ``shared``: with the tests of the other workers. ``alone``: to
+    itself; it first takes the turn, so that no other test starts, then waits for the running ones to
+    end (flock on two files: it is not starved by a stream of shared holders). ``background``: pure
+    computation, beside anything, even an ``alone`` test, at idle priority."""
+    if turn == "background":
+        with idle_priority():
+            yield
+        return
+    alone = turn == "alone"
+    with open(folder / "turn", "a") as turns, open(folder / "machine", "a") as machine:
+        fcntl.flock(turns, fcntl.LOCK_EX if alone else fcntl.LOCK_SH)
         fcntl.flock(machine, fcntl.LOCK_EX if alone else fcntl.LOCK_SH)
         if not alone:
-            fcntl.flock(turn, fcntl.LOCK_UN)
+            fcntl.flock(turns, fcntl.LOCK_UN)
         yield  # closing the files lets go of both locks
 
 
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
     """Each test (with the module fixtures it sets up or tears down) in its turn on the machine."""
-    with machine_turn(Path(os.environ[LOCKS]), alone=item.get_closest_marker("alone") is not None):
+    with machine_turn(Path(os.environ[LOCKS]), turn_of(item)):
         return (yield)
 
 

@@ -21,6 +21,8 @@ from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario, parse_scenario
 from imp_ros.sim.episode import EpisodeTrace, run_episode
 
+pytestmark = pytest.mark.background  # in-process computation alone: beside any test, at idle priority
+
 CONFIG = load_robot_config()
 PLANNER = PlannerParams()
 STRAIGHT = (0.70, 0.0)  # m, 0.30 m ahead of home (0.40, 0)

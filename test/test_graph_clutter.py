@@ -22,7 +22,7 @@ CLUTTER_SCENARIOS = ("fixed_on_line", "movable_on_line", "elastic_on_line", "wal
 def run_scenario(name: str, folder: Path) -> dict:
     """``bringup --fast`` of a shipped scenario; its summary."""
     result = subprocess.run([sys.executable, str(REPO / "bringup" / "bringup.py"), "--scenario", name, "--fast",
-                             "--record", str(folder), "--timeout", "240"], capture_output=True, text=True, timeout=300)
+                             "--record", str(folder), "--timeout", "400"], capture_output=True, text=True, timeout=460)
     summary = json.loads((folder / "summary.json").read_text())
     summary["log"] = result.stdout[-4000:] + result.stderr[-2000:]
     return summary

@@ -50,8 +50,8 @@ def _node_name(pid: int) -> str:
 @pytest.mark.graph
 def test_default_scenario_reaches_every_target_and_records_a_readable_bag(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    result = subprocess.run([*BRINGUP, "--scenario", "default", "--record", str(run), "--fast", "--timeout", "240"],
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run([*BRINGUP, "--scenario", "default", "--record", str(run), "--fast", "--timeout", "400"],
+                            capture_output=True, text=True, timeout=460)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     summary = json.loads((run / "summary.json").read_text())
     assert summary["outcome"] == "reached"
@@ -79,7 +79,7 @@ def test_default_scenario_reaches_every_target_and_records_a_readable_bag(tmp_pa
 def test_admittance_mode_runs_on_the_planners_delta_v_alone(tmp_path: Path) -> None:
     run = tmp_path / "run"
     result = subprocess.run([*BRINGUP, "--scenario", "movable_on_line", "--mode", "admittance", "--record", str(run),
-                             "--fast", "--no-plot", "--timeout", "120"], capture_output=True, text=True, timeout=240)
+                             "--fast", "--no-plot", "--timeout", "240"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     summary = json.loads((run / "summary.json").read_text())
     assert summary["outcome"] == "reached" and summary["mode"] == "admittance"

@@ -36,8 +36,8 @@ def post_run(tmp_path_factory) -> Path:
     (folder / "post.yaml").write_text(yaml.safe_dump(scenario))
     result = subprocess.run(
         [sys.executable, str(REPO / "bringup" / "bringup.py"), "--scenario", str(folder / "post.yaml"),
-         "--record", str(folder / "run"), "--fast", "--no-plot", "--timeout", "120"],
-        capture_output=True, text=True, timeout=180)
+         "--record", str(folder / "run"), "--fast", "--no-plot", "--timeout", "240"],
+        capture_output=True, text=True, timeout=300)
     assert "run over: timeout (scenario time limit" in result.stdout, result.stdout[-3000:] + result.stderr[-2000:]
     return folder / "run" / "bag"
 

@@ -26,8 +26,9 @@ def solvable_seeds(count: int) -> list[int]:
 
 SEEDS = solvable_seeds(RANDOM_LAYOUTS)
 # the module's fixture runs every layout in the first test's setup: more than setup.cfg's 600 s per
-# test on the machine of 2026-12-20 (about 3× slower than the one of 2026-12-15)
-pytestmark = pytest.mark.timeout(1800)
+# test on the machine of 2026-12-20 (about 3× slower than the one of 2026-12-15), and at idle priority
+# it has only the CPU the other worker's tests leave
+pytestmark = [pytest.mark.timeout(2400), pytest.mark.background]  # in-process: at idle priority, beside any test
 
 
 @pytest.fixture(scope="module")
