@@ -8,6 +8,7 @@ from __future__ import annotations
 import fcntl
 import os
 import random
+import resource
 import shutil
 import subprocess
 import tempfile
@@ -82,10 +83,20 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     items.sort(key=lambda item: TURNS.index(turns[item.module]))
 
 
+def can_leave_idle() -> bool:
+    """Whether this process may go back from SCHED_IDLE: as root, or with an RLIMIT_NICE that allows
+    its nice value (sched(7))."""
+    return os.geteuid() == 0 or 20 - resource.getrlimit(resource.RLIMIT_NICE)[0] <= os.nice(0)
+
+
 @contextmanager
 def idle_priority() -> Iterator[None]:
     """This thread, and every process it starts meanwhile, at SCHED_IDLE: the CPU only when nothing
-    else wants it. Then the thread's scheduling as it was."""
+    else wants it. Then the thread's scheduling as it was. Where it could not go back (``can_leave_idle``),
+    the scheduling is left as it is."""
+    if not can_leave_idle():
+        yield
+        return
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     try:

@@ -9,7 +9,7 @@ import threading
 import time
 from pathlib import Path
 
-from conftest import machine_turn
+from conftest import can_leave_idle, machine_turn
 
 SETTLE = 0.3  # s: long enough for a thread that could take its turn to have taken it
 
@@ -72,5 +72,6 @@ def test_a_background_test_runs_beside_an_alone_one_at_idle_priority(tmp_path: P
     assert alone.entered.is_set() and background.entered.is_set()
     finish(background)
     finish(alone)
-    assert background.policies == [os.SCHED_IDLE, os.SCHED_OTHER], "idle in its turn, as it was after"
+    idle = os.SCHED_IDLE if can_leave_idle() else os.SCHED_OTHER  # else it would stay idle for the next tests
+    assert background.policies == [idle, os.SCHED_OTHER], "idle in its turn, as it was after"
     assert alone.policies == [os.SCHED_OTHER] * 2
