@@ -170,8 +170,12 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
         refused = skin.tare()
         assert not refused.success and "touched" in refused.message and str(skin.layout.ids[PRESSED]) in refused.message
         skin.device.force[PRESSED] = 0.0
-        skin.pump(0.6)
-        tared = skin.tare()
+        deadline = time.monotonic() + 10.0
+        while True:  # untouched frames until the tare has its 20 valid samples a taxel (a loaded machine: more than 0.6 s)
+            skin.pump(0.6)
+            tared = skin.tare()
+            if tared.success or "too few samples" not in tared.message or time.monotonic() > deadline:
+                break
         assert tared.success, tared.message
 
         good = skin.frame()
