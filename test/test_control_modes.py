@@ -21,7 +21,7 @@ from imp_ros.core.robot_config import load_robot_config
 from imp_ros.core.scenario import load_scenario, parse_scenario
 from imp_ros.sim.episode import EpisodeTrace, run_episode
 
-pytestmark = pytest.mark.background  # in-process computation alone: beside any test, at idle priority
+pytestmark = pytest.mark.background  # in-process computation only: beside any test, at idle priority
 
 CONFIG = load_robot_config()
 PLANNER = PlannerParams()

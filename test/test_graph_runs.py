@@ -21,30 +21,22 @@ REPO = Path(__file__).resolve().parents[1]
 BRINGUP = [sys.executable, str(REPO / "bringup" / "bringup.py")]
 
 
-def _node_pids_of(bag: Path) -> list[int]:
-    """PIDs of node processes still running for the run writing ``bag`` (same domain, any imp_ros node)."""
+def _nodes_on_this_domain() -> dict[int, str]:
+    """The imp_ros node processes still running on this test's ROS domain: PID → module."""
     domain = os.environ["ROS_DOMAIN_ID"].encode()
-    pids = []
+    nodes = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
             continue
         try:
-            cmdline = (entry / "cmdline").read_bytes()
+            words = (entry / "cmdline").read_bytes().split(b"\0")
             environ = (entry / "environ").read_bytes()
         except OSError:
             continue
-        if b"imp_ros.nodes." in cmdline and b"ROS_DOMAIN_ID=" + domain + b"\0" in environ:
-            pids.append(int(entry.name))
-    return pids
-
-
-def _node_name(pid: int) -> str:
-    """The node module a process runs (``imp_ros.nodes.<name>``), or what is left of its command line."""
-    try:
-        words = (Path("/proc") / str(pid) / "cmdline").read_bytes().split(b"\0")
-    except OSError:
-        return "gone"
-    return next((w.decode() for w in words if w.startswith(b"imp_ros.nodes.")), b" ".join(words).decode())
+        module = next((w.decode() for w in words if w.startswith(b"imp_ros.nodes.")), None)
+        if module and b"ROS_DOMAIN_ID=" + domain + b"\0" in environ:
+            nodes[int(entry.name)] = module
+    return nodes
 
 
 @pytest.mark.graph
@@ -139,9 +131,9 @@ def test_bringup_killed_by_sigkill_leaves_a_complete_bag_and_no_node_behind(tmp_
         if bringup.poll() is None:
             bringup.kill()
     deadline = time.monotonic() + 20
-    while _node_pids_of(run / "bag") and time.monotonic() < deadline:
+    while _nodes_on_this_domain() and time.monotonic() < deadline:
         time.sleep(0.2)
-    leftover = {pid: _node_name(pid) for pid in _node_pids_of(run / "bag")}
+    leftover = _nodes_on_this_domain()
     for pid in leftover:
         os.kill(pid, signal.SIGKILL)
     assert not leftover, f"nodes outlived their bringup by 20 s: {leftover}"

@@ -66,6 +66,21 @@ def test_nice_value_is_applied_and_default_scheduling_is_left_alone(sleeper_modu
         plain.stop(timeout=2.0)
 
 
+def test_a_node_has_a_process_group_of_its_own_in_the_bringups_session(sleeper_module):
+    """Its own group: the bringup signals it alone. The bringup's session: with autogroup scheduling a
+    session of its own would weigh as much as the bringup's, whatever its nice value."""
+    module, env = sleeper_module
+    process = start(NodeSpec("probe", module), env)
+    try:
+        assert os.getpgid(process.popen.pid) == process.popen.pid != os.getpgid(0)
+        assert os.getsid(process.popen.pid) == os.getsid(0)
+        if Path("/proc/self/autogroup").exists():
+            assert Path(f"/proc/{process.popen.pid}/autogroup").read_text().split(",")[0] == \
+                Path("/proc/self/autogroup").read_text().split(",")[0]
+    finally:
+        process.stop(timeout=2.0)
+
+
 @pytest.mark.parametrize("field, value", [("realtime_priority", 100), ("realtime_priority", -1), ("nice", 20), ("nice", -21)])
 def test_out_of_range_scheduling_is_refused_with_the_node_named(field, value):
     with pytest.raises(ValueError, match=rf"node probe: {field} {value} outside"):

@@ -16,7 +16,7 @@ from imp_ros.core.scenario import ObjectSpec
 from imp_ros.core.understanding.classification import ClassifierParams
 from imp_ros.sim.probing import SkinSetup, default_setup, probe_object
 
-pytestmark = pytest.mark.background  # in-process computation alone: beside any test, at idle priority
+pytestmark = pytest.mark.background  # in-process computation only: beside any test, at idle priority
 
 DURATION = 4.0  # s of sim time per object (~1.6 s wall)
 ELASTIC = [(50, 1), (50, 30), (200, 1), (200, 10), (800, 1), (800, 30), (2000, 1), (2000, 10), (2000, 30)]

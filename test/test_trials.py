@@ -18,7 +18,7 @@ from imp_ros.core.planning.belief import Contact
 from imp_ros.sim.closed_loop import LoopTrace, contacts_on
 from imp_ros.sim.trial import INITIAL_FORCE, MAX_FORCE, judge, run_trials, seed_list
 
-pytestmark = pytest.mark.background  # in-process computation alone: beside any test, at idle priority
+pytestmark = pytest.mark.background  # in-process computation only: beside any test, at idle priority
 
 ROBOT = load_robot_config()
 # the other shipped clutter scenarios run as the graph's processes, on the same core (test_graph_clutter.py)

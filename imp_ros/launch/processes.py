@@ -2,7 +2,9 @@
 
 Each node is a separate Python process (``python -m <module> --ros-args ...``) in its own process
 group, with PR_SET_PDEATHSIG so that it receives SIGINT if the bringup itself dies (even by
-SIGKILL): the recorder then still closes its bag.
+SIGKILL): the recorder then still closes its bag. The group is not a session of its own: with the
+kernel's autogroup scheduling (sched(7)) each session is a scheduling group of its own, and the nodes'
+nice values would count only within it, a node's session weighing as much as the bringup's.
 
 Scheduling: a node may ask for a real-time priority (SCHED_FIFO, as ros2_control's controller
 manager does) or a nice value. Both are set in the child before exec, so every thread it starts
@@ -85,8 +87,8 @@ class NodeProcess:
     def __init__(self, spec: NodeSpec, env: dict[str, str], log: TextIO = sys.stdout) -> None:
         self.spec = spec
         self.popen = subprocess.Popen(
-            spec.command(), env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            bufsize=1, start_new_session=True, preexec_fn=_child_setup(spec.realtime_priority, spec.nice),
+            spec.command(), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, bufsize=1, process_group=0, preexec_fn=_child_setup(spec.realtime_priority, spec.nice),
         )
         self.scheduling_refused = self._scheduling_refused()
         self._log = log
