@@ -9,7 +9,9 @@ import pytest
 from imp_ros.core.scenario_generation import random_scenario, solvable
 from imp_ros.sim.trial import TrialVerdict, run_trials
 
-RANDOM_LAYOUTS = 20  # the first this many seeds whose layout has a solution
+# the first this many seeds whose layout has a solution: the suite's share of the campaign
+# (``python -m imp_ros.sim.trial --seeds 0-79``, docs/BENCHMARKS.md), which takes ~48 CPU-seconds a layout here
+RANDOM_LAYOUTS = 10
 RANDOM_TIME_LIMIT = 60.0  # s of sim time per layout
 KNOWN_FAILURES: dict[int, str] = {}  # seed: why (docs/BENCHMARKS.md); strict: a fix makes the test fail until it goes
 
@@ -28,7 +30,7 @@ SEEDS = solvable_seeds(RANDOM_LAYOUTS)
 # the module's fixture runs every layout in the first test's setup: more than setup.cfg's 600 s per
 # test on the machine of 2026-12-20 (about 3× slower than the one of 2026-12-15), and at idle priority
 # it has only the CPU the other worker's tests leave
-pytestmark = [pytest.mark.timeout(2400), pytest.mark.background]  # in-process: at idle priority, beside any test
+pytestmark = [pytest.mark.timeout(1800), pytest.mark.background]  # in-process: at idle priority, beside any test
 
 
 @pytest.fixture(scope="module")
