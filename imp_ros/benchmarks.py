@@ -21,6 +21,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import resource
 import subprocess
 import sys
@@ -261,7 +262,8 @@ def bench_latency(scenarios: tuple[str, ...] = ("fixed_on_line", "movable_on_lin
             stamps = np.array([m.contact_stamp.sec + m.contact_stamp.nanosec * 1e-9
                                for _, m in read_topic(run / "bag", "/planner/intent")])
         stamps = stamps[stamps > 0.0]
-        stamp_error_ms = float(np.median(stamps - np.round(stamps / skin_period) * skin_period)) * 1e3
+        stamp_error_ms = (float(np.median(stamps - np.round(stamps / skin_period) * skin_period)) * 1e3
+                          if stamps.size else math.nan)  # no tick with a contact: the arm never reached it
         controller = next((v for v in reversed(history.get("controller", [])) if "latency_count" in v), {})
         hardware = history.get("fake_hardware", [{}])[-1]
         d_min_ms = (float(controller.get("clock_offset", "nan")) - float(hardware.get("wall_epoch", "nan"))) * 1e3
@@ -269,7 +271,7 @@ def bench_latency(scenarios: tuple[str, ...] = ("fixed_on_line", "movable_on_lin
         steady = _steady_counts(history.get("fake_hardware", []), ("overruns", "brake_cycles"))
         median, p99 = float(controller.get("latency_median_ms", "nan")), float(controller.get("latency_p99_ms", "nan"))
         print(f"latency: {scenario} (exit {result.returncode}, paced at {realtime_factor:g}): skin sensed -> command, median {median:.2f} ms, "
-              f"p99 {p99:.2f} ms, {controller.get('latency_count')} reactions ({stamps.size} planner ticks with a "
+              f"p99 {p99:.2f} ms, {controller.get('latency_count', 0)} reactions ({stamps.size} planner ticks with a "
               f"contact in the bag); left out: d_min {d_min_ms:.3f} ms (clock mapping), contact stamp error median "
               f"{stamp_error_ms:.3f} ms; corrected median {median + bias_ms:.2f} ms, p99 {p99 + bias_ms:.2f} ms")
         segments = ", ".join(f"{name} {controller.get(f'latency_{name}_median_ms')} / "

@@ -1,9 +1,14 @@
-"""The in-process loop's benchmark prints its speed from the runs it made."""
+"""The in-process loop's benchmark prints its speed from the runs it made; the latency benchmark says
+what a run without a reaction gave."""
 
 from __future__ import annotations
 
 import re
+import subprocess
+import warnings
 
+from imp_ros import benchmarks
+from imp_ros.bag import reader
 from imp_ros.benchmarks import bench_loop
 
 
@@ -16,3 +21,16 @@ def test_the_loop_benchmark_prints_sim_seconds_per_cpu_second_of_the_runs_it_mad
     simulated, speed, best, median = map(float, found.groups())
     assert 0.28 <= simulated <= 0.3  # the last planner tick before the limit
     assert best <= median and abs(speed - simulated / best) <= 0.02  # each printed to 0.01
+
+
+def test_the_latency_benchmark_of_a_run_without_a_contact_prints_nan_without_a_warning(monkeypatch, capsys):
+    """A starved real-time graph (the arm held before the object: no tick with a contact, no latency)."""
+    monkeypatch.setattr(benchmarks, "_bringup_real_time", lambda *args: subprocess.CompletedProcess([], 1))
+    monkeypatch.setattr(reader, "diagnostics_history", lambda bag: {})
+    monkeypatch.setattr(reader, "read_topic", lambda bag, topic: iter(()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        benchmarks.bench_latency(scenarios=("movable_on_line",), timeout=1.0)
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "(exit 1, paced at 1)" in first and "median nan ms, p99 nan ms" in first, first
+    assert "0 reactions (0 planner ticks with a contact in the bag)" in first and "stamp error median nan ms" in first, first
