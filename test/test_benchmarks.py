@@ -33,4 +33,5 @@ def test_the_latency_benchmark_of_a_run_without_a_contact_prints_nan_without_a_w
         benchmarks.bench_latency(scenarios=("movable_on_line",), timeout=1.0)
     first = capsys.readouterr().out.splitlines()[0]
     assert "(exit 1, paced at 1)" in first and "median nan ms, p99 nan ms" in first, first
-    assert "0 reactions (0 planner ticks with a contact in the bag)" in first and "stamp error median nan ms" in first, first
+    assert "0 reactions (0 planner ticks with a contact in the bag)" in first, first
+    assert "contact stamp error median nan ms" in first, first
