@@ -114,22 +114,22 @@ def test_node_refuses_an_out_of_range_parameter_with_a_clear_message() -> None:
     assert "attraction_gain" in result.stderr and "out of range" in result.stderr
 
 
-@pytest.mark.graph
-def test_bringup_killed_by_sigkill_leaves_a_complete_bag_and_no_node_behind(tmp_path: Path) -> None:
-    run = tmp_path / "run"
-    bringup = subprocess.Popen([*BRINGUP, "--record", str(run), "--fast", "--no-plot"],
+def _started_to_its_first_target(run: Path) -> subprocess.Popen:
+    """A lock-step bringup of the default scenario, in a process group of its own (as a shell starts a
+    command), once it has reached its first target (~10 s of sim time recorded, whatever the load) or
+    60 s have passed."""
+    bringup = subprocess.Popen([*BRINGUP, "--record", str(run), "--fast", "--no-plot"], process_group=0,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        deadline = time.monotonic() + 60
-        assert bringup.stdout is not None
-        for line in bringup.stdout:  # mid-run: ~10 s of sim time recorded, whatever the machine's load
-            if "target 1/3 reached" in line or time.monotonic() > deadline:
-                break
-        bringup.send_signal(signal.SIGKILL)
-        bringup.wait(10)
-    finally:
-        if bringup.poll() is None:
-            bringup.kill()
+    deadline = time.monotonic() + 60
+    assert bringup.stdout is not None
+    for line in bringup.stdout:
+        if "target 1/3 reached" in line or time.monotonic() > deadline:
+            break
+    return bringup
+
+
+def _assert_no_node_left() -> None:
+    """Every node of this domain ends within 20 s (one still running is killed, and named)."""
     deadline = time.monotonic() + 20
     while _nodes_on_this_domain() and time.monotonic() < deadline:
         time.sleep(0.2)
@@ -137,6 +137,39 @@ def test_bringup_killed_by_sigkill_leaves_a_complete_bag_and_no_node_behind(tmp_
     for pid in leftover:
         os.kill(pid, signal.SIGKILL)
     assert not leftover, f"nodes outlived their bringup by 20 s: {leftover}"
+
+
+@pytest.mark.graph
+def test_bringup_killed_by_sigkill_leaves_a_complete_bag_and_no_node_behind(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    bringup = _started_to_its_first_target(run)
+    try:
+        bringup.send_signal(signal.SIGKILL)
+        bringup.wait(10)
+    finally:
+        if bringup.poll() is None:
+            bringup.kill()
+    _assert_no_node_left()
     with AnyReader([run / "bag"], default_typestore=make_typestore()) as reader:
         joint_states = [c for c in reader.connections if c.topic == "/joint_states"]
         assert joint_states and sum(c.msgcount for c in joint_states) > 500
+
+
+@pytest.mark.graph
+def test_ctrl_c_stops_every_node_and_loses_nothing_from_the_bag(tmp_path: Path) -> None:
+    """SIGINT to the bringup's process group, as Ctrl-C in its terminal: the nodes, in groups of their
+    own, get theirs from the bringup, in order; the bag has every joint state up to the stop."""
+    run = tmp_path / "run"
+    bringup = _started_to_its_first_target(run)
+    try:
+        os.killpg(bringup.pid, signal.SIGINT)
+        output = bringup.communicate(timeout=60)[0]
+    finally:
+        if bringup.poll() is None:
+            bringup.kill()
+    assert bringup.returncode == 1 and "run over: aborted (interrupted)" in output, output[-3000:]
+    _assert_no_node_left()
+    assert json.loads((run / "summary.json").read_text())["outcome"] == "aborted"
+    stamps, _, _, _ = joint_states_arrays(run / "bag")
+    assert stamps[0] < 0.05 and stamps[-1] > 5.0, (stamps[0], stamps[-1])
+    assert np.max(np.diff(stamps)) == pytest.approx(0.002, abs=1e-6), "no joint state missing"
