@@ -170,12 +170,8 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
         refused = skin.tare()
         assert not refused.success and "touched" in refused.message and str(skin.layout.ids[PRESSED]) in refused.message
         skin.device.force[PRESSED] = 0.0
-        deadline = time.monotonic() + 10.0
-        while True:  # untouched frames until the tare has its 20 valid samples a taxel (a loaded machine: more than 0.6 s)
-            skin.pump(0.6)
-            tared = skin.tare()
-            if tared.success or "too few samples" not in tared.message or time.monotonic() > deadline:
-                break
+        skin.pump(0.6)  # ~80 untouched frames, of the 20 the tare needs, even beside the idle-priority trials
+        tared = skin.tare()
         assert tared.success, tared.message
 
         good = skin.frame()

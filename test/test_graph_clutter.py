@@ -103,7 +103,7 @@ def test_the_target_behind_an_object_is_reached_by_touch_gently_and_the_object_u
     assert all(o["displacement_m"] > MOVED for o in objects if o["true_kind"] == "movable" and o["name"] in touched)
     if name == "cabinet":  # no collision-free path: the pushed door opens the free space
         assert summary["free_space"]["growth_percent"] > 0.0, summary["free_space"]
-    intents = [m.intent for _, m in read_topic(run.folder / "bag", "/planner/intent")]
+    intents = [decision[0] for decision in run.intents().values()]
     assert intents[0] == 0 and 1 in intents, "it approached, then perceived (a probed movable object may slide"
     # all the way to the target under the probe: the run can end while perceiving)
 
