@@ -1,6 +1,7 @@
 """The driver bridge node as a process (graph tests): frames over UDP and through a pty pair become
 /skin/taxels and /skin/contacts stamped when sensed, bad frames are counted on /diagnostics, a stopped
-stream is published stale, the tare service answers, and bad parameters stop it with status 2.
+stream is published stale, the tare service answers, and bad parameters stop it with status 2. The
+arrival → publish latency is reported on /diagnostics; its size is the benchmark's (``./imp bench``).
 
 The node runs with use_sim_time false here: the test is both the arm (joint states stamped with wall
 time) and the skin controller (device clock = wall time through an offset and a drift); the graph's
@@ -195,7 +196,7 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
         for msg in skin.recent_fresh(20):
             skin.check_fresh(msg)
         wait_until(lambda: skin.level == DiagnosticStatus.OK, 5, lambda: skin.pump(0.05), "diagnostics OK again")
-        latency_p99 = float(skin.diagnostics["latency_p99_ms"])
+        latency = {stat: float(skin.diagnostics[f"latency_{stat}_ms"]) for stat in ("median", "p99")}
 
         wait_until(lambda: skin.taxels[-1].stale, 3, lambda: skin.pump(0.05, frames=False), "a stale TaxelArray")
         stale, last = skin.taxels[-1], [msg for msg in skin.taxels if not msg.stale][-1]
@@ -206,8 +207,8 @@ def test_udp_frames_become_taxels_bad_ones_are_counted_stale_and_tare(graph: Gra
         wait_until(lambda: skin.diagnostics.get("stale") == "True", 3, lambda: skin.pump(0.05, frames=False),
                    "diagnostics saying stale")
         assert skin.level == DiagnosticStatus.WARN
-        print(f"bridge arrival → publish latency p99: {latency_p99} ms")
-        assert latency_p99 < 50.0
+        print(f"bridge arrival → publish latency: {latency} ms")  # a time: measured by ./imp bench, not bounded here
+        assert 0.0 < latency["median"] <= latency["p99"] < float("inf")
         graph.alive()
         assert bridge.stop(5) == 0, "SIGINT while frames arrive: a clean exit"
 

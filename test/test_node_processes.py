@@ -74,9 +74,8 @@ def test_a_node_has_a_process_group_of_its_own_in_the_bringups_session(sleeper_m
     try:
         assert os.getpgid(process.popen.pid) == process.popen.pid != os.getpgid(0)
         assert os.getsid(process.popen.pid) == os.getsid(0)
-        if Path("/proc/self/autogroup").exists():  # "/autogroup-2951 nice 0": the group, then its nice value
-            assert Path(f"/proc/{process.popen.pid}/autogroup").read_text().split()[0] == \
-                Path("/proc/self/autogroup").read_text().split()[0]
+        if Path("/proc/self/autogroup").exists():  # "/autogroup-2951 nice 0"; empty where autogroup is off
+            assert Path(f"/proc/{process.popen.pid}/autogroup").read_text() == Path("/proc/self/autogroup").read_text()
     finally:
         process.stop(timeout=2.0)
 
