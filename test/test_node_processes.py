@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from imp_ros.launch.processes import NodeProcess, NodeSpec
+from imp_ros.launch.processes import ORPHANED_EXIT, NodeProcess, NodeSpec, _child_setup
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bringup"))
 from bringup import NotReady, wait_until_ready  # noqa: E402
@@ -78,6 +78,14 @@ def test_a_node_has_a_process_group_of_its_own_in_the_bringups_session(sleeper_m
             assert Path(f"/proc/{process.popen.pid}/autogroup").read_text() == Path("/proc/self/autogroup").read_text()
     finally:
         process.stop(timeout=2.0)
+
+
+def test_a_child_whose_starter_died_before_its_prctl_ends_before_exec():
+    """PR_SET_PDEATHSIG only covers a parent alive at the prctl: the child checks that it still is."""
+    command = [sys.executable, "-c", "raise SystemExit(0)"]
+    assert subprocess.run(command, preexec_fn=_child_setup(0, 0, os.getpid())).returncode == 0
+    someone_else = os.getppid()  # not the child's parent: as if this process had died and it were reparented
+    assert subprocess.run(command, preexec_fn=_child_setup(0, 0, someone_else)).returncode == ORPHANED_EXIT
 
 
 @pytest.mark.parametrize("field, value", [("realtime_priority", 100), ("realtime_priority", -1), ("nice", 20), ("nice", -21)])

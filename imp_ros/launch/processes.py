@@ -32,14 +32,19 @@ READY_MESSAGE = "ready"  # what a node logs (rclpy logger, INFO) once constructe
 # the writer's heartbeats, every 0.1 s with config/fastdds.xml, every 3 s by Fast DDS's default
 ACKNOWLEDGEMENT_TIMEOUT = 5.0
 STOP_TIMEOUT = ACKNOWLEDGEMENT_TIMEOUT + 3.0  # s wall from SIGINT to SIGKILL
+ORPHANED_EXIT = 128 + signal.SIGINT  # a node's status when its bringup died before its exec: as if the SIGINT came
 
 
-def _child_setup(realtime_priority: int, nice: int) -> Callable[[], None]:
-    """What the child runs before exec: SIGINT when the parent dies, then its scheduling (best effort)."""
+def _child_setup(realtime_priority: int, nice: int, parent: int) -> Callable[[], None]:
+    """What the child runs before exec: SIGINT when the parent dies, then its scheduling (best effort).
+    ``parent`` is the starting process's pid: one that died between the fork and the prctl sends no
+    signal, so the child then ends before exec with ``ORPHANED_EXIT``, instead of running unowned."""
 
     def setup() -> None:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGINT)
+        if os.getppid() != parent:
+            os._exit(ORPHANED_EXIT)
         try:
             if realtime_priority:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(realtime_priority))
@@ -88,7 +93,7 @@ class NodeProcess:
         self.spec = spec
         self.popen = subprocess.Popen(
             spec.command(), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, bufsize=1, process_group=0, preexec_fn=_child_setup(spec.realtime_priority, spec.nice),
+            text=True, bufsize=1, process_group=0, preexec_fn=_child_setup(spec.realtime_priority, spec.nice, os.getpid()),
         )
         self.scheduling_refused = self._scheduling_refused()
         self._log = log
