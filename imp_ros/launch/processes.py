@@ -93,7 +93,8 @@ class NodeProcess:
         self.spec = spec
         self.popen = subprocess.Popen(
             spec.command(), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, bufsize=1, process_group=0, preexec_fn=_child_setup(spec.realtime_priority, spec.nice, os.getpid()),
+            text=True, bufsize=1, process_group=0,
+            preexec_fn=_child_setup(spec.realtime_priority, spec.nice, os.getpid()),
         )
         self.scheduling_refused = self._scheduling_refused()
         self._log = log
