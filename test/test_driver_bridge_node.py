@@ -233,11 +233,17 @@ def test_serial_frames_through_a_pty_pair_become_taxels(graph: Graph, ros) -> No
         bridge = graph.start(node_spec("driver_bridge", transport="serial", serial_device=os.ttyname(slave),
                                        use_sim_time=False, max_extrapolation=0.05))
         wait_for_taxels(skin, graph)
+        # the bridge reads: from now on every frame is written whole (a flow-controlled line). The pty
+        # holds ~20 kB, 18 frames: a non-blocking write dropped, uncounted, what a bridge stalled for
+        # ~90 ms had not read. Where 65 of 105 frames of a fresh-clone CI went is not known; the
+        # message now gives the bridge's own count of frames dropped for a late joint state
+        os.set_blocking(master, True)
         skin.pump(0.3)
         fresh = skin.recent_fresh(40)
         sequences = [msg.sequence for msg in fresh]
         assert sequences == sorted(set(sequences)), "in order, once each"
-        assert sequences[-1] - sequences[0] < 44, "(almost) every frame: a joint state late by > 50 ms drops one"
+        late = skin.diagnostics.get("no_joint_state")
+        assert sequences[-1] - sequences[0] < 44, f"(almost) every frame: a joint state late by > 50 ms drops one ({late})"
         for msg in fresh:
             skin.check_fresh(msg)
         os.close(master)  # the device goes away: reads fail, the bridge counts it and keeps trying
