@@ -243,7 +243,7 @@ def test_serial_frames_through_a_pty_pair_become_taxels(graph: Graph, ros) -> No
         sequences = [msg.sequence for msg in fresh]
         assert sequences == sorted(set(sequences)), "in order, once each"
         late = skin.diagnostics.get("no_joint_state")
-        assert sequences[-1] - sequences[0] < 44, f"(almost) every frame: a joint state late by > 50 ms drops one ({late})"
+        assert sequences[-1] - sequences[0] < 44, f"(almost) every frame: a joint state > 50 ms late drops one ({late})"
         for msg in fresh:
             skin.check_fresh(msg)
         os.close(master)  # the device goes away: reads fail, the bridge counts it and keeps trying
