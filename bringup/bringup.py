@@ -17,6 +17,7 @@ import os
 import signal
 import socket
 import sys
+import threading
 import time
 from datetime import datetime
 from pathlib import Path
@@ -207,6 +208,22 @@ class Interrupted(Exception):
     """Ctrl-C or SIGTERM during the run."""
 
 
+_stop_requested = threading.Event()  # set by SIGINT or SIGTERM
+
+
+def _request_stop(*_: object) -> None:
+    """The SIGINT/SIGTERM handler: it only sets a flag. An exception raised from a handler lands in
+    whatever runs then, rclpy's C++ among it: pybind11, converting a message, turns it into a
+    RuntimeError ("Unable to convert call argument"), and the bringup would end on it, without its report."""
+    _stop_requested.set()
+
+
+def raise_if_stop_requested() -> None:
+    """Interrupted if a stop signal came; called between the bringup's steps."""
+    if _stop_requested.is_set():
+        raise Interrupted
+
+
 class NotReady(Exception):
     """A node exited, or did not say it was ready in time, before the next one could start."""
 
@@ -215,6 +232,7 @@ def wait_until_ready(processes: list[NodeProcess], timeout: float) -> None:
     """Block until every process has logged that it is ready; NotReady names the ones that did not."""
     deadline = time.monotonic() + timeout
     while not all(p.ready for p in processes):
+        raise_if_stop_requested()
         dead = [f"'{p.name}' (status {p.exit_code()})" for p in processes if p.exit_code() is not None]
         if dead:
             raise NotReady(f"node {', '.join(dead)} exited while starting")
@@ -222,10 +240,6 @@ def wait_until_ready(processes: list[NodeProcess], timeout: float) -> None:
             late = [p.name for p in processes if not p.ready]
             raise NotReady(f"node(s) {late} not ready after {timeout:.0f} s")
         time.sleep(0.05)
-
-
-def _raise_interrupted(*_: object) -> None:
-    raise Interrupted
 
 
 def supervise(processes: list[NodeProcess], scenario: Scenario, timeout: float) -> tuple[str, str]:
@@ -238,6 +252,7 @@ def supervise(processes: list[NodeProcess], scenario: Scenario, timeout: float) 
     try:
         while True:
             monitor.spin_for(0.1)
+            raise_if_stop_requested()
             for process in processes:
                 code = process.exit_code()
                 if code is not None:
@@ -275,8 +290,8 @@ def main(argv: list[str]) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     specs = load_graph(args.graph, lockstep=args.fast)
     apply_overrides(specs, args, scenario, bag)
-    signal.signal(signal.SIGINT, _raise_interrupted)
-    signal.signal(signal.SIGTERM, _raise_interrupted)
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
     print(f"[bringup] scenario {scenario.source}: {len(scenario.objects)} objects, {len(scenario.targets)} targets, "
           f"mode {args.mode}, {'lock-step' if args.fast else 'real time'}"
           f"{f' paced at {args.realtime_factor:g}' if args.realtime_factor != 1.0 else ''}", flush=True)
@@ -286,6 +301,7 @@ def main(argv: list[str]) -> int:
         for spec in specs:
             if spec.start_when_ready:
                 wait_until_ready(processes, READY_TIMEOUT)
+            raise_if_stop_requested()
             processes.append(NodeProcess(spec, env))
             if processes[-1].scheduling_refused:
                 print(f"[bringup] {spec.name}: real-time priority {spec.realtime_priority} refused by the OS "

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import io
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -16,6 +18,7 @@ import pytest
 from imp_ros.launch.processes import ORPHANED_EXIT, NodeProcess, NodeSpec, _child_setup
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bringup"))
+import bringup  # noqa: E402
 from bringup import NotReady, wait_until_ready  # noqa: E402
 
 
@@ -119,6 +122,27 @@ def test_staged_start_names_a_node_that_exits_or_stays_silent(sleeper_module):
             wait_until_ready([silent], timeout=1.0)
     finally:
         failing.stop(timeout=2.0)
+        silent.stop(timeout=2.0)
+
+
+def test_a_stop_signal_while_a_node_starts_only_sets_a_flag_and_the_wait_ends_interrupted(sleeper_module):
+    """The handler raises nothing (raised inside rclpy's C++, pybind11 turned the bringup's Interrupted into
+    a RuntimeError and the bringup ended on it, without its report); the wait ends at its next look."""
+    module, env = sleeper_module
+    silent = start(NodeSpec("silent", module), env)
+    previous = signal.signal(signal.SIGINT, bringup._request_stop)
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    try:
+        timer.start()
+        begin = time.monotonic()
+        with pytest.raises(bringup.Interrupted):
+            wait_until_ready([silent], timeout=10.0)
+        assert 0.3 <= time.monotonic() - begin < 5.0
+        assert bringup._request_stop(signal.SIGINT, None) is None
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+        bringup._stop_requested.clear()
         silent.stop(timeout=2.0)
 
 
