@@ -86,6 +86,26 @@ def test_touching_an_unknown_object_starts_a_probe_that_ends_when_it_is_classifi
     assert planner.tick(tool, np.zeros(2), 2.5, [post("fixed")], touch).intent == APPROACH
 
 
+def test_an_unknown_object_pressed_beside_a_pushed_one_is_probed_while_the_push_is_held():
+    """s_a from every object in contact (III-C): the strongest contact is an understood elastic object,
+    pressed at 7 N; beside it the skin presses an unknown one at 1 N. The probe is of the unknown one,
+    along the line to it, and F* keeps pressing the elastic one as the skin reads it now."""
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    tool, up = np.array([0.50, 0.0]), np.array([0.0, 1.0])
+    elastic = ObjectBelief(2, np.array([0.56, 0.0]), 0.04, "elastic", 0.95, 300.0, 5.0, 0.0)
+    unknown = ObjectBelief(3, np.array([0.50, 0.065]), 0.04, "unknown")
+    beside = Contact(np.array([0.50, 0.02]), up, 1.0, object_id=3)
+    push = Contact(np.array([0.52, 0.0]), X, 7.0, object_id=2, others=(beside,))
+    out = planner.tick(tool, np.zeros(2), 1.0, [elastic, unknown], push)
+    assert out.intent == PERCEIVE and out.object_id == 2, "the planner's contact stays the strongest"
+    out = planner.tick(tool, np.zeros(2), 2.0, [elastic, unknown], push)  # 1 s in: F₀ + F₁ sin(π) along n
+    assert out.force == pytest.approx(7.0 * X + P.probing.mean_force * up, rel=1e-6)
+    alone = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    assert alone.tick(tool, np.zeros(2), 1.0, [elastic, unknown], replace(push, others=())).intent == APPROACH
+    too_light = replace(push, others=(replace(beside, force=0.5 * P.contact_force),))
+    assert alone.tick(tool, np.zeros(2), 1.1, [elastic, unknown], too_light).intent == APPROACH
+
+
 def test_an_object_not_understood_within_the_time_limit_is_taken_as_inoperable():
     planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
     touch = Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1)

@@ -3,8 +3,9 @@ contact to the motion intent, the planned state x* and F* or Δv.
 
 Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the object in contact):
 
-- perceive (s_a): the skin touches an object whose model is not confident yet (class 'unknown'):
-  probe it (``probing.probing_force``, x* = k*) until its class is known, or for at most
+- perceive (s_a): the skin touches an object whose model is not confident yet (class 'unknown'),
+  the strongest contact's or another pressed beside it (``_to_probe``): probe it
+  (``probing.probing_force``, x* = k*) until its class is known, or for at most
   ``ProbingParams.max_time`` (then it is taken as inoperable: an object that cannot be understood
   is not pushed; so is every object the skin's contact was assigned to during the probe, which
   is the same object under another id when the tracker merged or renamed its track), or until
@@ -254,6 +255,7 @@ class ReactivePlanner:
         self._previous_target = local
         if probe is not None:
             force = probing_force(p.probing, probe.start, probe.direction, time - probe.start_time, tool, tool_velocity)
+            force = force + self._held_push(contact, probe.object_id, by_id)
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             probed = probe.pressed | {probe.object_id} | ({touched.id} if touched is not None else set())
             _, units, gaps_near, creep = self._slowed(tool, objects, discs, gaps, _mask(len(objects), inoperable),
@@ -382,10 +384,38 @@ class ReactivePlanner:
                 probe = None
             elif time - probe.last_contact > p.release_time:
                 probe = None  # lost: the approach brings the tool back to it
-        if probe is None and touched is not None and touched.unknown and touched.id not in self.not_understood:
-            probe = _Probe(touched.id, time, tool.copy(), towards(tool, touched.centre), time)
+        if probe is None and (unknown := self._to_probe(contact, touched, by_id)) is not None:
+            probe = _Probe(unknown.id, time, tool.copy(), towards(tool, unknown.centre), time)
         self._probe = probe
         return probe
+
+    def _held_push(self, contact: Contact | None, probed: int, by_id: dict[int, ObjectBelief]) -> np.ndarray:
+        """Σ f_j n_j [N] (2,) over the contacts on the understood operable objects but the ``probed`` one:
+        what the tool presses them with now, kept during a probe of another object so that they do
+        not push it about. Probing an unknown object beside an elastic one pressed at 7 N, the spring
+        threw the tool at 4.8 cm/s and the probed object's touch rose to 1.7 N (random layout 77)."""
+        held = np.zeros(2)
+        for c in (contact, *contact.others) if contact is not None else ():
+            belief = by_id.get(c.object_id)
+            if c.object_id != probed and belief is not None and not belief.unknown and not self._unpushed(belief):
+                held += c.force * c.direction
+        return held
+
+    def _to_probe(self, contact: Contact | None, touched: ObjectBelief | None,
+                  by_id: dict[int, ObjectBelief]) -> ObjectBelief | None:
+        """The object in contact to probe: the strongest contact's if it is unknown, else the strongest
+        of the others pressed with at least ``contact_force`` that is (None: none). s_a comes from the
+        confidence of every object in contact (III-C): pushing an elastic object at 7 N, the tool pressed
+        an unknown movable neighbour at 1 N for 0.8 s, never probed it, and reached the target with it
+        read unknown (random layout 77)."""
+        if contact is None:
+            return None
+        candidates = [by_id.get(c.object_id) for c in sorted(contact.others, key=lambda c: -c.force)
+                      if c.force >= self.params.contact_force]
+        for belief in (touched, *candidates):
+            if belief is not None and belief.unknown and belief.id not in self.not_understood:
+                return belief
+        return None
 
     def _layout(self, goal: np.ndarray, discs: _Discs, inoperable: np.ndarray) -> tuple[np.ndarray, Obstacles]:
         """The clearances [m] (k,) kept from the objects (``_clearances``, read-only) and the obstacle discs of
