@@ -106,6 +106,20 @@ def test_an_unknown_object_pressed_beside_a_pushed_one_is_probed_while_the_push_
     assert alone.tick(tool, np.zeros(2), 1.1, [elastic, unknown], too_light).intent == APPROACH
 
 
+def test_a_probe_holds_no_push_on_the_probed_object_under_another_id():
+    """The tracker's new track of a pushed movable object is probed: the contact on its old track,
+    whose disc overlaps it, is the same object and is not pushed on (three_objects)."""
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    tool = np.array([0.50, 0.0])
+    old = ObjectBelief(1, np.array([0.565, 0.005]), 0.04, "movable", 0.95, 0.0, 0.0, 1.0)
+    new = replace(post(), id=4)
+    on_new = Contact(np.array([0.52, 0.0]), X, 1.3, object_id=4, others=(Contact(np.array([0.52, 0.0]), X, 1.2,
+                                                                                 object_id=1),))
+    planner.tick(tool, np.zeros(2), 1.0, [old, new], on_new)
+    out = planner.tick(tool, np.zeros(2), 2.0, [old, new], on_new)
+    assert out.intent == PERCEIVE and out.force == pytest.approx(P.probing.mean_force * X, rel=1e-6)
+
+
 def test_an_object_not_understood_within_the_time_limit_is_taken_as_inoperable():
     planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
     touch = Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1)

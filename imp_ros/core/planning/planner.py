@@ -390,15 +390,23 @@ class ReactivePlanner:
         return probe
 
     def _held_push(self, contact: Contact | None, probed: int, by_id: dict[int, ObjectBelief]) -> np.ndarray:
-        """Σ f_j n_j [N] (2,) over the contacts on the understood operable objects but the ``probed`` one:
-        what the tool presses them with now, kept during a probe of another object so that they do
-        not push it about. Probing an unknown object beside an elastic one pressed at 7 N, the spring
-        threw the tool at 4.8 cm/s and the probed object's touch rose to 1.7 N (random layout 77)."""
+        """Σ f_j n_j [N] (2,) over the contacts on the understood operable objects apart from the ``probed``
+        one: what the tool presses them with now, kept during a probe of another object so that they
+        do not push it about. Probing an unknown object beside an elastic one pressed at 7 N, the spring
+        threw the tool at 4.8 cm/s and the probed object's touch rose to 1.7 N (random layout 77). An
+        object whose disc overlaps the probed one's is that object under another id of the tracker's
+        (a movable one probed as a new track and held as its old one was pushed on: three_objects), and
+        nothing is held while the probed object is not in the list."""
         held = np.zeros(2)
-        for c in (contact, *contact.others) if contact is not None else ():
+        target = by_id.get(probed)
+        if contact is None or target is None:
+            return held
+        for c in (contact, *contact.others):
             belief = by_id.get(c.object_id)
-            if c.object_id != probed and belief is not None and not belief.unknown and not self._unpushed(belief):
-                held += c.force * c.direction
+            if (belief is None or belief.id == probed or belief.unknown or self._unpushed(belief)
+                    or np.hypot(*(belief.centre - target.centre)) < belief.radius + target.radius):
+                continue
+            held += c.force * c.direction
         return held
 
     def _to_probe(self, contact: Contact | None, touched: ObjectBelief | None,
