@@ -33,6 +33,7 @@ from imp_ros.nodes.params import ParameterError
 SPIN_TIMEOUT = 0.1  # s, longest wait of one spin_once: bounds the reaction to a shutdown
 MATCH_TIMEOUT = 5.0  # s wall, lock-step: the longest wait of a node's first output for its subscribers
 MATCH_POLL = 0.01  # s between two looks at the subscriber counts
+MATCH_SETTLE = 0.5  # s wall after the writer's side has them, for the readers' side (``wait_for_matched``)
 ROS_INTERNAL_TOPICS = frozenset({"/rosout", "/parameter_events"})  # every rclpy node publishes them, for ROS itself
 _stop = threading.Event()  # set by SIGINT or SIGTERM
 
@@ -47,12 +48,19 @@ def wait_for_matched(wanted: Sequence[tuple[Publisher, int]], stopped: Callable[
     """Sleep until each publisher has at least its count of matched subscribers, at most ``timeout`` [s]
     wall or until ``stopped()``; whether they all have. For a node's first output in lock-step: DDS
     matches a subscriber some time after its node said it was ready, and a message published before
-    would be lost to it (and waited for in vain downstream). Not on the executor's thread: it sleeps."""
+    would be lost to it (and waited for in vain downstream). Then ``MATCH_SETTLE`` [s] more: the count is
+    the writer's side of the match, and a volatile reader that matches the writer only after a sample
+    was sent does not get it (Fast DDS issues #2641, #3009): the understanding's first output was lost
+    to the planner so, which waited 10 s for it and went on without it. Not on the executor's
+    thread: it sleeps."""
     deadline = time.monotonic() + timeout
     while any(publisher.get_subscription_count() < count for publisher, count in wanted):
         if time.monotonic() > deadline or stopped():
             return False
         time.sleep(MATCH_POLL)
+    settled = time.monotonic() + MATCH_SETTLE
+    while (remaining := settled - time.monotonic()) > 0.0 and not stopped():
+        time.sleep(min(MATCH_POLL, remaining))
     return True
 
 
