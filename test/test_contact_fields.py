@@ -97,7 +97,7 @@ def test_an_unknown_object_pressed_beside_a_pushed_one_is_probed_while_the_push_
     beside = Contact(np.array([0.50, 0.02]), up, 1.0, object_id=3)
     push = Contact(np.array([0.52, 0.0]), X, 7.0, object_id=2, others=(beside,))
     out = planner.tick(tool, np.zeros(2), 1.0, [elastic, unknown], push)
-    assert out.intent == PERCEIVE and out.object_id == 2, "the planner's contact stays the strongest"
+    assert out.intent == PERCEIVE and out.object_id == 3 and out.object_class == "unknown", "the intent names the probed"
     out = planner.tick(tool, np.zeros(2), 2.0, [elastic, unknown], push)  # 1 s in: F₀ + F₁ sin(π) along n
     assert out.force == pytest.approx(7.0 * X + P.probing.mean_force * up, rel=1e-6)
     alone = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)

@@ -8,7 +8,8 @@ uint8 APPROACH = 0                 # s_p: approach the target (free space, pushi
 uint8 PERCEIVE = 1                 # s_a: probe the object in contact until its model is confident
 
 uint8 intent
-int32 object_id                    # the object in contact, of /understanding/objects (-1: none)
+int32 object_id                    # the object it concerns, of /understanding/objects: the probed one when
+                                   # perceiving, else the one in contact (-1: none)
 string object_class                # its class then: unknown | fixed | movable | elastic ('' : none)
 float64 confidence                 # its perception confidence sigma (NaN: none)
 float64 contact_force              # N, the skin's contact force on it (0: no contact)

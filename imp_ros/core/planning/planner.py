@@ -136,7 +136,7 @@ class PlannerOutput:
     reached_times: tuple[float, ...]
     local_target: np.ndarray | None = None
     intent: str = APPROACH
-    object_id: int = -1  # the object in contact (−1: none)
+    object_id: int = -1  # the object it concerns: the probed one when perceiving, else the one in contact (−1: none)
     object_class: str = ""  # its label ('' : none)
     confidence: float = math.nan
     contact_force: float = 0.0  # N
@@ -269,6 +269,7 @@ class ReactivePlanner:
                                          _mask(len(objects), inoperable), contact, touched, reaction, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
+        concerned = by_id.get(probe.object_id) if probe is not None else touched
         return PlannerOutput(
             force=force,
             delta_v=force * (p.period / p.virtual_mass),
@@ -277,9 +278,9 @@ class ReactivePlanner:
             reached_times=tuple(self.reached_times),
             local_target=local,
             intent=intent,
-            object_id=-1 if contact is None else contact.object_id,
-            object_class="" if touched is None else touched.label,
-            confidence=math.nan if touched is None else touched.confidence,
+            object_id=probe.object_id if probe is not None else -1 if contact is None else contact.object_id,
+            object_class="" if concerned is None else concerned.label,
+            confidence=math.nan if concerned is None else concerned.confidence,
             contact_force=0.0 if contact is None else contact.total_force,
         )
 
