@@ -333,6 +333,22 @@ def test_the_roadmap_distance_is_the_way_round_and_infinite_where_the_target_is_
     assert not np.isfinite(roadmap(np.array([0.3, 0.0]), ring).distance(np.array([[-0.3, 0.0]]))).any()
 
 
+def test_the_planner_builds_its_roadmap_again_only_when_an_obstacle_or_the_goal_moves(monkeypatch):
+    """Ticks on the same layout, or on one whose fixed object moved by less than ROADMAP_TOLERANCE (the
+    tracker's jitter), reuse the roadmap; a move by more builds it again."""
+    import imp_ros.core.planning.planner as planner_module
+
+    built = []
+    monkeypatch.setattr(planner_module, "roadmap",
+                        lambda goal, obstacles: built.append(goal) or roadmap(goal, obstacles))
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    tool = np.array([0.5, 0.0])
+    for step, shift in enumerate((0.0, 0.0, 0.0, 0.001, 0.001, 0.02)):
+        wall = ObjectBelief(1, np.array([0.6 + shift, 0.0]), 0.05, "fixed")
+        planner.tick(tool, np.zeros(2), 0.01 * step, [wall])
+        assert len(built) == (1 if shift < planner_module.ROADMAP_TOLERANCE else 2), f"tick {step}"
+
+
 def test_the_roadmaps_nearest_point_is_the_least_distance_plus_penalty_of_all_of_them():
     """``Roadmap.nearest`` (branch and bound over the points) picks what the full look-up would, on random
     layouts of 1-15 discs with the target in the open, behind them or shut in, ties to the first."""

@@ -114,6 +114,8 @@ def _blocked_pairs(starts: np.ndarray, ends: np.ndarray, centres: np.ndarray, ra
     if not len(radii) or not len(starts):
         return np.zeros(len(starts), dtype=bool)
     step = max(1, _PAIRS_PER_CHUNK // len(radii))
+    if len(starts) <= step:
+        return _crossings(starts, ends, centres, radii).any(axis=0)
     return np.concatenate([_crossings(starts[first:first + step], ends[first:first + step], centres, radii).any(axis=0)
                            for first in range(0, len(starts), step)])
 
@@ -167,9 +169,10 @@ class Roadmap:
         return best
 
     def _via(self, points: np.ndarray) -> np.ndarray:
-        """|p − c| + d_O(c, g) [m] (m, n) for the points (m, 2) and every corner c, in sight or not."""
-        return np.hypot(points[:, None, 0] - self.corners[None, :, 0], points[:, None, 1] - self.corners[None, :, 1]) \
-            + self.corner_distance[None, :]
+        """|p − c| + d_O(c, g) [m] (m, n) for the points (m, 2) and every corner c, in sight or not (the square
+        root of the squares: ``np.hypot``'s care for overflow costs 3× as much, and these are lengths of a metre)."""
+        dx, dy = points[:, 0, None] - self.corners[:, 0], points[:, 1, None] - self.corners[:, 1]
+        return np.sqrt(dx * dx + dy * dy) + self.corner_distance
 
     def _distance(self, points: np.ndarray, via: np.ndarray, direct: np.ndarray) -> np.ndarray:
         """``distance`` with the points' ``_via`` and straight-line distances to the goal [m] (m,): each
@@ -189,6 +192,8 @@ class Roadmap:
         costs = np.where(blocked[n:].reshape(chunk.shape), np.inf, via[np.arange(n)[:, None], chunk])
         out = np.minimum(np.where(blocked[:n], np.inf, direct), costs.min(axis=1))  # the cheapest in sight
         rows = (~np.isfinite(out)).nonzero()[0]
+        if not len(rows):
+            return out
         for start in range(_CORNERS_PER_ROUND, len(self.corners), _CORNERS_PER_ROUND):
             rows = rows[np.isfinite(via[rows, order[rows, start]])]  # corners that lead nowhere are not tried
             if not len(rows):

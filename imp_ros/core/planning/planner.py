@@ -216,7 +216,7 @@ class ReactivePlanner:
         self._probe: _Probe | None = None
         self._push: _Push | None = None
         self._previous_target: np.ndarray | None = None
-        self._ways: tuple[np.ndarray, Roadmap] | None = None  # the roadmap to the goal and its key (``_roadmap``)
+        self._ways: tuple[np.ndarray, Roadmap, Obstacles] | None = None  # ``_roadmap``'s key, roadmap, obstacles
         self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
         self._reactions: deque[tuple[float, np.ndarray]] = deque()  # (time [s], F_ext [N]) of the contact
         self.raised: set[int] = set()  # objects seen rising above wrist_height: met by the wrist (``_widened``)
@@ -311,10 +311,14 @@ class ReactivePlanner:
         only when the goal or an obstacle has moved, or grown, by ``ROADMAP_TOLERANCE`` or the obstacles
         are others (the object list changes at the understanding's 10 Hz and the tracker's circles
         jitter by a millimetre; g*'s own test of the straight lines always takes the obstacles of now)."""
+        if self._ways is not None and self._ways[2] is obstacles:  # ``_layout`` kept them: the goal is the same too
+            return self._ways[1]
         key = np.concatenate([[goal[0], goal[1], 0.0], obstacles.centres.ravel(), obstacles.radii])
         if (self._ways is None or self._ways[0].shape != key.shape
                 or np.abs(self._ways[0] - key).max() > ROADMAP_TOLERANCE):
-            self._ways = (key, roadmap(goal, obstacles))
+            self._ways = (key, roadmap(goal, obstacles), obstacles)
+        else:  # kept: these obstacles are its own from now on
+            self._ways = (*self._ways[:2], obstacles)
         return self._ways[1]
 
     def _with_decisions(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
