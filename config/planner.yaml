@@ -25,6 +25,8 @@ planner:
     contact_force: 0.2          # N, least skin force that is a contact
     release_time: 0.5           # s, a probe ends when the contact has been lost this long
     push_stall_time: 3.0        # s, a push that gains less than 5 mm in this long is blocked: gone round
+    push_ramp_delay: 1.0        # s, a push that gains less than 5 mm in this long is raised ...
+    push_ramp_rate: 3.0         # N/s, ... by this much per second, up to push_force
     squeeze_force: 3.0          # N, a blocked elastic object is gone round pressed with about this much
     reaction_hold: 0.05         # s, the contact's measured reaction is held at its peak this long (the
                                 # skin's force dips for a frame as the contact moves between taxels)

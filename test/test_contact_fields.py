@@ -541,6 +541,47 @@ def test_an_operable_object_the_tool_does_not_advance_into_is_gone_round():
     assert moving.blocking == set()
 
 
+def test_a_stalled_push_is_raised_until_the_object_gives_way_then_falls_back_at_the_same_rate():
+    """Random layout 45: a movable object held 1 cm short of the target at 2 N (the attraction and K̂ Δx + Ĉ),
+    which its friction and a neighbour's held back with 4.3 N, was given up as stalled. A push that has
+    not advanced 5 mm for push_ramp_delay rises by push_ramp_rate per second, up to push_force; once the
+    object gives way the raise falls at that rate, not in a tick (random layout 32: kept, it drove the
+    tool after the object sliding off it)."""
+    box = ObjectBelief(1, np.array([0.60, 0.0]), 0.04, "movable", 0.9, math.nan, math.nan, math.nan)
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    touch = Contact(np.array([0.54, 0.0]), X, 2.0, object_id=1)
+    attraction = P.attraction_gain * P.energy_radius
+    stall = P.push_ramp_delay + 1.5
+    pushes = {}
+    for t in np.arange(0.0, stall, 0.01):
+        pushes[round(float(t), 2)] = float(planner.tick(np.array([0.52, 0.0]), np.zeros(2), float(t), [box], touch).force @ X)
+    assert pushes[P.push_ramp_delay] == pytest.approx(attraction, abs=0.01), "not raised before the delay"
+    assert pushes[round(stall - 0.01, 2)] == pytest.approx(attraction + P.push_ramp_rate * 1.49, abs=0.02)
+    moving = {round(float(t), 2): float(planner.tick(np.array([0.52 + 0.012 * (t - stall + 0.5), 0.0]), np.zeros(2),
+                                                     float(t), [box], touch).force @ X)
+              for t in np.arange(stall, stall + 2.0, 0.01)}  # giving way at 1.2 cm/s from ``stall``
+    assert moving[round(stall, 2)] == pytest.approx(pushes[round(stall - 0.01, 2)], abs=0.05), "no drop in a tick"
+    assert moving[round(stall + 0.5, 2)] == pytest.approx(attraction + P.push_ramp_rate * 1.0, abs=0.1)
+    assert moving[round(stall + 1.9, 2)] == pytest.approx(attraction, abs=0.01), "back to the fit's push"
+    assert planner.blocking == set()
+    low = ReactivePlanner(replace(P, push_force=10.0), np.array([[0.8, 0.0]]), 0.005)
+    capped = [low.tick(np.array([0.52, 0.0]), np.zeros(2), float(t), [box], touch).force @ X
+              for t in np.arange(0.0, P.push_stall_time, 0.01)]
+    assert max(capped) == pytest.approx(10.0), "push_force at most"
+
+
+def test_a_stalled_push_beside_a_fixed_object_is_not_raised():
+    """Random layout 66: raised beside a fixed object within its clearance, a push slid the tool along it
+    and pressed it again."""
+    box = ObjectBelief(1, np.array([0.60, 0.0]), 0.04, "movable", 0.9, math.nan, math.nan, math.nan)
+    wall = ObjectBelief(2, np.array([0.52, 0.075]), 0.045, "fixed", 0.9)
+    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
+    touch = Contact(np.array([0.54, 0.0]), X, 2.0, object_id=1)
+    pushes = [planner.tick(np.array([0.52, 0.0]), np.zeros(2), float(t), [box, wall], touch).force @ X
+              for t in np.arange(0.0, P.push_stall_time - 0.1, 0.01)]
+    assert max(pushes) == pytest.approx(pushes[0]), "the attraction alone"
+
+
 def test_a_blocking_elastic_object_is_held_off_from_its_squeezed_outline_so_the_tool_may_squeeze_past_it():
     """Random layout 0: the tool 6.6 mm from an elastic object it pushed with push_force (blocking, K̂
     201 N/m), in a 3.7 cm gap (the tool: 4 cm) to an unknown neighbour it is about to push: the full

@@ -33,7 +33,13 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
              the push along n at most ``push_force`` in all and slowed above ``push_speed`` (when the
              object slips off the tool, what held it back is gone: no lunge), and never raised by
              the caps after it, nor so strong that its reaction presses the tool towards a
-             neighbour opposite past that neighbour's cap (``fields.push_ceiling``); an operable object
+             neighbour opposite past that neighbour's cap (``fields.push_ceiling``). The feed-forward is
+             K̂, D̂, Ĉ of a fit made so far, which a neighbour the object meets does not know: a push
+             that has not advanced ``PUSH_PROGRESS`` for ``push_ramp_delay`` is raised by
+             ``push_ramp_rate`` per second, up to ``push_force``, and falls back at that rate once it
+             advances (``_push_ramp``; the tool held a movable object 1 cm short of the target at 2 N,
+             K̂ Δx + Ĉ, against the 4.3 N of its friction and a neighbour's, and gave it up as stalled:
+             random layout 45), but not beside an inoperable object within its clearance; an operable object
              that the skin feels pressed with ``push_force`` does not give way enough (an elastic
              one at K Δx = push_force) and is from then on treated as inoperable (``blocking``); so is
              one the tool has not advanced ``PUSH_PROGRESS`` into for ``push_stall_time``. A blocking
@@ -118,6 +124,8 @@ class PlannerParams:
     release_time: float = 0.5  # s, a probe ends when the contact has been lost this long
     probing: ProbingParams = field(default_factory=ProbingParams)
     push_stall_time: float = 3.0  # s, a push that gains less than PUSH_PROGRESS in this long is blocked
+    push_ramp_delay: float = 1.0  # s, a push that gains less than PUSH_PROGRESS in this long is raised ...
+    push_ramp_rate: float = 3.0  # N/s, ... by this much per second (``_push_ramp``)
     squeeze_force: float = 3.0  # N, a blocking elastic object is gone round pressed with about this much
     reaction_hold: float = 0.05  # s, the contact's measured reaction is held at its peak this long (``_reaction``)
     wrist_radius: float = 0.04  # m, the wrist's housings about the probe's axis (≥ tool_radius)
@@ -167,6 +175,8 @@ class _Push:
     start: np.ndarray
     progress_time: float = 0.0  # s, when the tool last advanced ``PUSH_PROGRESS`` along the push
     progress_point: np.ndarray | None = None  # m, the tool then
+    raise_force: float = 0.0  # N, the push's raise (``ReactivePlanner._push_ramp``) ...
+    raise_time: float = 0.0  # s, ... at this tick
 
 
 def _mask(size: int, indices: np.ndarray) -> np.ndarray:
@@ -283,6 +293,24 @@ class ReactivePlanner:
             confidence=math.nan if concerned is None else concerned.confidence,
             contact_force=0.0 if contact is None else contact.total_force,
         )
+
+    def _push_ramp(self, time: float, walled: bool) -> float:
+        """The push's raise [N] at ``time`` [s] (the fit's feed-forward is short of what holds the object back
+        now: module docstring): it grows by ``push_ramp_rate`` per second while the push has not advanced
+        ``PUSH_PROGRESS`` for ``push_ramp_delay``, and falls at that rate otherwise, between 0 and
+        ``push_force``: once the object gives way, F* comes back to the fit's push in a second or so,
+        not in a tick (a spring would throw the tool back), nor is it kept (kept, it drove the tool after
+        an object sliding off it sideways, away from the target: random layout 32). 0 while ``walled``,
+        an inoperable object within its clearance. The caller's cut bounds it with the rest at push_force."""
+        push, p = self._push, self.params
+        step, push.raise_time = time - push.raise_time, time
+        if walled:
+            push.raise_force = 0.0
+        elif time - push.progress_time > p.push_ramp_delay:
+            push.raise_force = min(push.raise_force + p.push_ramp_rate * step, p.push_force)
+        else:
+            push.raise_force = max(push.raise_force - p.push_ramp_rate * step, 0.0)
+        return push.raise_force
 
     def _reaction(self, time: float, contact: Contact | None, by_id: dict[int, ObjectBelief]) -> np.ndarray | None:
         """F_ext [N] (2,), the environment's measured push on the tool, as the caps and walls take it:
@@ -484,7 +512,7 @@ class ReactivePlanner:
             self.blocking.add(touched.id)
         if touched is not None and touched.operable and touched.id not in self.blocking:
             if self._push is None:
-                self._push = _Push(touched.id, contact.point.copy(), time, tool.copy())
+                self._push = _Push(touched.id, contact.point.copy(), time, tool.copy(), raise_time=time)
             # the contact goes on: the same push, Δx from where it began, under whichever id the list has
             # the object now (restarted on a renamed track, Δx fell to 0 with the feed-forward K̂ Δx, and
             # the tool held an elastic object at the attraction's 8 N for 53 s, never reaching push_force:
@@ -498,7 +526,9 @@ class ReactivePlanner:
                 # attraction's 8 N with its K̂ unknown on a renamed track: 53 s in random layout 5)
                 self.blocking.add(touched.id)
             displacement = float((contact.point - self._push.start) @ n)
-            drive = drive + pushing_force(touched, displacement, tool_velocity, n, p.push_force)
+            walled = bool((inoperable & (gaps < np.maximum(clearances, p.creep_gap))).any())  # ``held_off``'s
+            drive = drive + pushing_force(touched, displacement, tool_velocity, n, p.push_force) \
+                + self._push_ramp(time, walled) * n
             along, speed = float(drive @ n), float(tool_velocity @ n)
             cut = min(along, p.push_force) - p.max_damping * max(0.0, speed - p.push_speed)
             drive = drive + (cut - along) * n
