@@ -570,18 +570,6 @@ def test_a_stalled_push_is_raised_until_the_object_gives_way_then_falls_back_at_
     assert max(capped) == pytest.approx(10.0), "push_force at most"
 
 
-def test_a_stalled_push_beside_a_fixed_object_is_not_raised():
-    """Random layout 66: raised beside a fixed object within its clearance, a push slid the tool along it
-    and pressed it again."""
-    box = ObjectBelief(1, np.array([0.60, 0.0]), 0.04, "movable", 0.9, math.nan, math.nan, math.nan)
-    wall = ObjectBelief(2, np.array([0.52, 0.075]), 0.045, "fixed", 0.9)
-    planner = ReactivePlanner(P, np.array([[0.8, 0.0]]), 0.005)
-    touch = Contact(np.array([0.54, 0.0]), X, 2.0, object_id=1)
-    pushes = [planner.tick(np.array([0.52, 0.0]), np.zeros(2), float(t), [box, wall], touch).force @ X
-              for t in np.arange(0.0, P.push_stall_time - 0.1, 0.01)]
-    assert max(pushes) == pytest.approx(pushes[0]), "the attraction alone"
-
-
 def test_a_blocking_elastic_object_is_held_off_from_its_squeezed_outline_so_the_tool_may_squeeze_past_it():
     """Random layout 0: the tool 6.6 mm from an elastic object it pushed with push_force (blocking, K̂
     201 N/m), in a 3.7 cm gap (the tool: 4 cm) to an unknown neighbour it is about to push: the full

@@ -39,7 +39,7 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
              ``push_ramp_rate`` per second, up to ``push_force``, and falls back at that rate once it
              advances (``_push_ramp``; the tool held a movable object 1 cm short of the target at 2 N,
              K̂ Δx + Ĉ, against the 4.3 N of its friction and a neighbour's, and gave it up as stalled:
-             random layout 45), but not beside an inoperable object within its clearance; an operable object
+             random layout 45); an operable object
              that the skin feels pressed with ``push_force`` does not give way enough (an elastic
              one at K Δx = push_force) and is from then on treated as inoperable (``blocking``); so is
              one the tool has not advanced ``PUSH_PROGRESS`` into for ``push_stall_time``. A blocking
@@ -294,19 +294,17 @@ class ReactivePlanner:
             contact_force=0.0 if contact is None else contact.total_force,
         )
 
-    def _push_ramp(self, time: float, walled: bool) -> float:
+    def _push_ramp(self, time: float) -> float:
         """The push's raise [N] at ``time`` [s] (the fit's feed-forward is short of what holds the object back
         now: module docstring): it grows by ``push_ramp_rate`` per second while the push has not advanced
         ``PUSH_PROGRESS`` for ``push_ramp_delay``, and falls at that rate otherwise, between 0 and
         ``push_force``: once the object gives way, F* comes back to the fit's push in a second or so,
         not in a tick (a spring would throw the tool back), nor is it kept (kept, it drove the tool after
-        an object sliding off it sideways, away from the target: random layout 32). 0 while ``walled``,
-        an inoperable object within its clearance. The caller's cut bounds it with the rest at push_force."""
+        an object sliding off it sideways, away from the target: random layout 32). The caller's cut bounds
+        it with the rest at push_force."""
         push, p = self._push, self.params
         step, push.raise_time = time - push.raise_time, time
-        if walled:
-            push.raise_force = 0.0
-        elif time - push.progress_time > p.push_ramp_delay:
+        if time - push.progress_time > p.push_ramp_delay:
             push.raise_force = min(push.raise_force + p.push_ramp_rate * step, p.push_force)
         else:
             push.raise_force = max(push.raise_force - p.push_ramp_rate * step, 0.0)
@@ -526,9 +524,8 @@ class ReactivePlanner:
                 # attraction's 8 N with its K̂ unknown on a renamed track: 53 s in random layout 5)
                 self.blocking.add(touched.id)
             displacement = float((contact.point - self._push.start) @ n)
-            walled = bool((inoperable & (gaps < np.maximum(clearances, p.creep_gap))).any())  # ``held_off``'s
             drive = drive + pushing_force(touched, displacement, tool_velocity, n, p.push_force) \
-                + self._push_ramp(time, walled) * n
+                + self._push_ramp(time) * n
             along, speed = float(drive @ n), float(tool_velocity @ n)
             cut = min(along, p.push_force) - p.max_damping * max(0.0, speed - p.push_speed)
             drive = drive + (cut - along) * n
