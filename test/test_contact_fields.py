@@ -552,9 +552,9 @@ def test_a_stalled_push_is_raised_until_the_object_gives_way_then_falls_back_at_
     touch = Contact(np.array([0.54, 0.0]), X, 2.0, object_id=1)
     attraction = P.attraction_gain * P.energy_radius
     stall = P.push_ramp_delay + 1.5
-    pushes = {}
-    for t in np.arange(0.0, stall, 0.01):
-        pushes[round(float(t), 2)] = float(planner.tick(np.array([0.52, 0.0]), np.zeros(2), float(t), [box], touch).force @ X)
+    held = np.array([0.52, 0.0])
+    pushes = {round(float(t), 2): float(planner.tick(held, np.zeros(2), float(t), [box], touch).force @ X)
+              for t in np.arange(0.0, stall, 0.01)}  # held still
     assert pushes[P.push_ramp_delay] == pytest.approx(attraction, abs=0.01), "not raised before the delay"
     assert pushes[round(stall - 0.01, 2)] == pytest.approx(attraction + P.push_ramp_rate * 1.49, abs=0.02)
     moving = {round(float(t), 2): float(planner.tick(np.array([0.52 + 0.012 * (t - stall + 0.5), 0.0]), np.zeros(2),
