@@ -43,7 +43,7 @@ from imp_ros.drivers.tacsuit_transport import UdpSender
 from imp_ros.nodes.conversions import diagnostics, to_seconds, to_time_msg, vector_or_none
 from imp_ros.nodes.history import STREAM_DEPTH
 from imp_ros.nodes.params import Param, ParameterError, declare_parameters
-from imp_ros.nodes.runner import ROS_INTERNAL_TOPICS, run_node, running
+from imp_ros.nodes.runner import MATCH_SETTLE, ROS_INTERNAL_TOPICS, run_node, running
 from imp_ros.nodes.timing import REALTIME_FACTOR_RANGE
 from imp_ros.sim.skin import DeviceClock, SimulatedSkin, SkinNoise
 from imp_ros.sim.world import SimWorld
@@ -247,7 +247,10 @@ class FakeHardware(Node):
 
     def wait_for_subscribers(self, executor: Executor, timeout: float = 30.0) -> None:
         """Hold time at 0 until /joint_states has ``wait_for_subscribers`` subscribers and the node
-        ``wait_for_recorder`` subscribes to every topic (or ``timeout`` [s] wall)."""
+        ``wait_for_recorder`` subscribes to every topic (or ``timeout`` [s] wall), then ``MATCH_SETTLE``
+        more, spinning: the counts are the writers' side of the matches, and a reader matched only after
+        the first samples were sent misses them (``runner.wait_for_matched``; a real-time bag's
+        /joint_command began 134 ms late once, though the recorder had subscribed)."""
         deadline = time.monotonic() + timeout
         while running() and (self.state_pub.get_subscription_count() < self.p["wait_for_subscribers"]
                              or self.unrecorded_topics()):
@@ -256,6 +259,9 @@ class FakeHardware(Node):
                                           f"{self.p['wait_for_subscribers']} subscribers, topics not recorded "
                                           f"{self.unrecorded_topics()} after {timeout:.0f} s: starting")
                 return
+            executor.spin_once(timeout_sec=0.01)
+        settled = time.monotonic() + MATCH_SETTLE
+        while running() and time.monotonic() < settled:
             executor.spin_once(timeout_sec=0.01)
 
     def unrecorded_topics(self) -> list[str]:
