@@ -4,7 +4,9 @@
     loop     the in-process closed loop (``sim.closed_loop``: physics, skin, understanding, planner,
              controller) on random layouts: sim seconds per CPU second, the best of a few repeats (the set-up included)
     compute  controller and planner compute time per cycle, median and p99 (target p99 < 0.5 ms), the
-             planner with 15 objects in its local energy domain (target p99 < 0.5 ms)
+             planner with 15 objects in its local energy domain (target p99 < 0.5 ms), also each tick's
+             least over a few runs of the same ticks: a shared machine's interruptions land on other ticks
+             in each run, what a tick costs itself does not
     skin     frame codec (target ≥ 20,000 frames/s parsed, 256 taxels), taxel kinematics, clock
              alignment, simulated skin cost per frame
     understanding  contact-model estimation cost and accuracy (synthetic), object tracker cost and circle
@@ -42,8 +44,10 @@ from imp_ros.paths import repo_root
 from imp_ros.sim.closed_loop import run_closed_loop
 from imp_ros.sim.world import SimWorld
 
+CLUTTERED_RUNS = 5  # runs of the same 15-object ticks, each tick's least taken
 
-def _percentiles(durations: list[float]) -> str:
+
+def _percentiles(durations: list[float] | np.ndarray) -> str:
     values = np.array(durations) * 1e3
     return f"median {np.median(values):.3f} ms, p99 {np.percentile(values, 99):.3f} ms, max {values.max():.3f} ms"
 
@@ -113,8 +117,11 @@ def bench_compute(cycles: int = 5000) -> None:
         planner.tick(position[:2], velocity[:2], i * 0.01)
         durations.append(time.perf_counter() - start)
     print(f"planner tick (FK + fields): {_percentiles(durations)}")
+    runs = np.array([cluttered_ticks(cycles) for _ in range(CLUTTERED_RUNS)])
     print(f"planner tick, 15 objects in the local energy domain (unknown, fixed, movable, elastic): "
-          f"{_percentiles(cluttered_ticks(cycles))}")
+          f"{_percentiles(runs[0])}")
+    print(f"  the same ticks, each the least of {CLUTTERED_RUNS} runs (its own cost, without the machine's "
+          f"interruptions of a run): {_percentiles(runs.min(axis=0))}")
 
 
 def cluttered_ticks(cycles: int) -> list[float]:

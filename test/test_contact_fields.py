@@ -349,6 +349,40 @@ def test_the_planner_builds_its_roadmap_again_only_when_an_obstacle_or_the_goal_
         assert len(built) == (1 if shift < planner_module.ROADMAP_TOLERANCE else 2), f"tick {step}"
 
 
+def test_a_planner_given_the_same_beliefs_tick_after_tick_plans_as_one_given_fresh_copies_of_them():
+    """The planner keeps what it derives from the objects while the same beliefs come back (``_take``),
+    and works it out again when its own state they depend on changes: an object blocking, one seen
+    raised, one not understood, a class decided on a new list."""
+    rng = np.random.default_rng(3)
+    layout = [ObjectBelief(i, np.array([0.5, 0.0]) + rng.uniform(-0.12, 0.12, 2), float(rng.uniform(0.02, 0.04)),
+                           ("unknown", "fixed", "movable", "elastic")[i % 4], 0.9, 300.0, 5.0, 1.0) for i in range(8)]
+    kept, fresh = (ReactivePlanner(P, np.array([[0.8, 0.05]]), 0.005) for _ in range(2))
+    objects = layout
+    for step in range(120):
+        if step == 60:  # a new list: the unknown object 0 now elastic (a decision), object 1 relabelled movable
+            objects = [replace(o, label="elastic") if o.id == 0 else replace(o, label="movable") if o.id == 1 else o
+                       for o in layout]
+        for planner in (kept, fresh):
+            if step == 20:
+                planner.blocking.add(3)
+            if step == 40:
+                planner.not_understood.add(0)
+        raised = objects[2].centre[None, :] + [[objects[2].radius, 0.0]] if step == 30 else None
+        tool, velocity = np.array([0.45, 0.0]) + rng.normal(0.0, 0.01, 2), rng.normal(0.0, 0.02, 2)
+        a = kept.tick(tool, velocity, 0.01 * step, objects, raised=raised)
+        b = fresh.tick(tool, velocity, 0.01 * step, [replace(o) for o in objects], raised=raised)
+        assert np.array_equal(a.force, b.force) and np.array_equal(a.local_target, b.local_target), f"tick {step}"
+        assert [(o.radius, o.label, m) for o, m in kept.seen] == [(o.radius, o.label, m) for o, m in fresh.seen]
+    assert 2 in kept.raised and kept.raised == fresh.raised and kept.decided[0] == "elastic"
+    assert kept.decided[1] == "fixed" and kept.not_understood == {0}
+    widened = dict((o.id, o.radius) for o, _ in kept.seen)
+    assert widened[2] == pytest.approx(objects[2].radius + P.wrist_radius - P.tool_radius)
+    taken = kept._taken  # and it did keep them: ten more ticks on the same beliefs take nothing again
+    for step in range(120, 130):
+        kept.tick(np.array([0.45, 0.0]), np.zeros(2), 0.01 * step, objects)
+    assert kept._taken is taken
+
+
 def test_the_roadmaps_nearest_point_is_the_least_distance_plus_penalty_of_all_of_them():
     """``Roadmap.nearest`` (branch and bound over the points) picks what the full look-up would, on random
     layouts of 1-15 discs with the target in the open, behind them or shut in, ties to the first."""

@@ -96,7 +96,7 @@ PUSH_PROGRESS = 0.005  # m along the push: a push that gains less than this in p
 GOAL_MARGIN = 1e-4  # m, the target lies this far outside an obstacle disc shrunk to hold it out
 MIN_CLEARANCE = 0.005  # m, a passage between inoperable objects is open with this much on either side of the tool
 MAX_SQUEEZE = 0.5  # share of its radius a blocking elastic object's disc is shrunk by at most (``_squeezed``)
-RAISED_MARGIN = 0.01  # m, a raised surface point this far outside an object's disc is on it (``_widened``)
+RAISED_MARGIN = 0.01  # m, a raised surface point this far outside an object's disc is on it (``_note_raised``)
 
 
 @dataclass(frozen=True)
@@ -202,6 +202,32 @@ class _Discs:
                       np.array([o.unknown for o in objects], dtype=bool))
 
 
+@dataclass(frozen=True)
+class _Taken:
+    """A tick's objects as the planner takes them (``ReactivePlanner._take``): the ones given and the
+    planner's state they were taken in (``ReactivePlanner._taken_state``); decided and squeezed, then
+    widened, by id and as discs."""
+
+    given: tuple[ObjectBelief, ...]
+    state: tuple
+    squeezed: list[ObjectBelief]
+    objects: list[ObjectBelief]
+    by_id: dict[int, ObjectBelief]
+    discs: _Discs
+
+
+@dataclass(frozen=True)
+class _Marked:
+    """Which of ``taken``'s objects the planner goes round (``ReactivePlanner._marked``), in the state it
+    decided that in: the marks (k,), the indices of the marked (read-only) and the mask (read-only)."""
+
+    taken: _Taken
+    state: tuple
+    marks: tuple[bool, ...]
+    inoperable: np.ndarray
+    mask: np.ndarray
+
+
 def towards(tool: np.ndarray, point: np.ndarray) -> np.ndarray:
     """The unit vector (2,) from the tool to ``point`` [m]."""
     offset = point - tool
@@ -228,6 +254,8 @@ class ReactivePlanner:
         self._previous_target: np.ndarray | None = None
         self._ways: tuple[np.ndarray, Roadmap, Obstacles] | None = None  # ``_roadmap``'s key, roadmap, obstacles
         self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
+        self._taken: _Taken | None = None  # ``_take``'s last
+        self._marked_last: _Marked | None = None  # ``_marked``'s last
         self._reactions: deque[tuple[float, np.ndarray]] = deque()  # (time [s], F_ext [N]) of the contact
         self.raised: set[int] = set()  # objects seen rising above wrist_height: met by the wrist (``_widened``)
         self.seen: list[tuple[ObjectBelief, bool]] = []  # the last tick's objects as it took them, inoperable or not
@@ -244,21 +272,22 @@ class ReactivePlanner:
              unexplained: np.ndarray | None = None, raised: np.ndarray | None = None) -> PlannerOutput:
         """Plan from the tool position [m] and velocity [m/s] in the plane at ``time`` [s], the objects
         known now, the skin's contact (None: none), the surface points (k, 2) [m] it sees that no
-        object explains and those it sees above ``wrist_height`` (None: none; ``belief.Surface``)."""
+        object explains and those it sees above ``wrist_height`` (None: none; ``belief.Surface``). The
+        beliefs are not to be changed in place: what the planner derives from them is kept while the
+        same ones come back (``_take``)."""
         self._advance(tool, time)
         p = self.params
         goal = self.targets[min(self.active_target, len(self.targets) - 1)]
         contact = contact if contact is not None and contact.total_force >= p.contact_force else None
-        objects = self._widened(self._squeezed(self._with_decisions(objects)), raised)
-        by_id = {o.id: o for o in objects}
+        taken = self._take(objects, raised)
+        objects, by_id, discs = taken.objects, taken.by_id, taken.discs
         touched = by_id.get(contact.object_id) if contact is not None else None
         probe = self._update_probe(tool, time, contact, touched, by_id)
         reaction = self._reaction(time, contact, by_id)
-        discs = _Discs.of(objects)
         gaps = surface_gaps(tool, discs.centres, discs.radii, p.tool_radius)
-        marks = [self._inoperable(o) for o in objects]
-        self.seen = list(zip(objects, marks))
-        inoperable = np.flatnonzero(marks)
+        marked = self._marked(taken)
+        self.seen = list(zip(objects, marked.marks))
+        inoperable = marked.inoperable
         clearances, obstacles = self._layout(goal, discs, inoperable)
         local = free_local_target(tool, goal, p.energy_radius, obstacles, self._previous_target,
                                   lambda: self._roadmap(goal, obstacles))
@@ -268,15 +297,14 @@ class ReactivePlanner:
             force = force + self._held_push(contact, probe.object_id, by_id)
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
             probed = probe.pressed | {probe.object_id} | ({touched.id} if touched is not None else set())
-            _, units, gaps_near, creep = self._slowed(tool, objects, discs, gaps, _mask(len(objects), inoperable),
-                                                      probed)
+            _, units, gaps_near, creep = self._slowed(tool, objects, discs, gaps, marked.mask, probed)
             force = guard_probe(force, tool_velocity, units, approach_speed_limit(
                 gaps_near, cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius), creep,
                 p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force, reaction)
             intent = PERCEIVE
         else:
             force = self._approach_force(tool, tool_velocity, time, goal, local, objects, discs, gaps, clearances,
-                                         _mask(len(objects), inoperable), contact, touched, reaction, unexplained)
+                                         marked.mask, contact, touched, reaction, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         concerned = by_id.get(probe.object_id) if probe is not None else touched
@@ -347,6 +375,43 @@ class ReactivePlanner:
             self._ways = (*self._ways[:2], obstacles)
         return self._ways[1]
 
+    def _taken_state(self) -> tuple:
+        """What ``_take`` depends on besides the objects: the decisions, the blocking and the raised objects."""
+        return tuple(self.decided.items()), frozenset(self.blocking), frozenset(self.raised)
+
+    def _take(self, objects: list[ObjectBelief], raised: np.ndarray | None) -> _Taken:
+        """The objects as the tick takes them: with their decided classes, squeezed, widened (``_with_decisions``,
+        ``_squeezed``, ``_note_raised``, ``_widened``), by id and as discs; worked out again only when the
+        objects (the same instances) or the state they were taken in are others: the object list changes
+        at the understanding's 10 Hz, the planner ticks at 100."""
+        taken = self._taken
+        if (taken is None or taken.state != self._taken_state() or len(taken.given) != len(objects)
+                or any(a is not b for a, b in zip(taken.given, objects))):
+            squeezed = self._squeezed(self._with_decisions(objects))
+        else:
+            squeezed = taken.squeezed
+        if raised is not None:
+            self._note_raised(squeezed, raised)
+        state = self._taken_state()
+        if taken is None or taken.squeezed is not squeezed or taken.state != state:
+            widened = self._widened(squeezed)
+            taken = self._taken = _Taken(tuple(objects), state, squeezed, widened, {o.id: o for o in widened},
+                                         _Discs.of(widened))
+        return taken
+
+    def _marked(self, taken: _Taken) -> _Marked:
+        """Which of the taken objects are inoperable (``_inoperable``), worked out again only when they or
+        the objects not understood or blocking are others."""
+        state = (frozenset(self.not_understood), frozenset(self.blocking))
+        marked = self._marked_last
+        if marked is None or marked.taken is not taken or marked.state != state:
+            marks = tuple(self._inoperable(o) for o in taken.objects)
+            inoperable = np.flatnonzero(marks)
+            mask = _mask(len(marks), inoperable)
+            inoperable.flags.writeable = mask.flags.writeable = False
+            marked = self._marked_last = _Marked(taken, state, marks, inoperable, mask)
+        return marked
+
     def _with_decisions(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
         """The objects with their decided classes (recording the new decisions)."""
         for o in objects:
@@ -370,13 +435,15 @@ class ReactivePlanner:
         creep = np.where(discs.unknown[near], p.safe_speed, p.push_speed)
         return near, units, gaps[near], creep
 
-    def _widened(self, objects: list[ObjectBelief], raised: np.ndarray | None) -> list[ObjectBelief]:
-        """The objects with the disc of each one seen rising above ``wrist_height`` (now: a ``raised``
-        point (k, 2) [m] within ``RAISED_MARGIN`` of its disc; or before) widened by wrist_radius −
-        tool_radius (module docstring)."""
-        if raised is not None:
-            self.raised.update(o.id for o, seen in zip(objects, on_discs(raised, objects, RAISED_MARGIN).any(axis=0))
-                               if seen)
+    def _note_raised(self, objects: list[ObjectBelief], raised: np.ndarray) -> None:
+        """Record the objects seen rising above ``wrist_height``: a ``raised`` point (k, 2) [m] within
+        ``RAISED_MARGIN`` of its disc."""
+        seen = on_discs(raised, objects, RAISED_MARGIN).any(axis=0)
+        self.raised.update(o.id for o, on in zip(objects, seen) if on)
+
+    def _widened(self, objects: list[ObjectBelief]) -> list[ObjectBelief]:
+        """The objects with the disc of each one seen rising above ``wrist_height`` (``_note_raised``, now or
+        before) widened by wrist_radius − tool_radius (module docstring)."""
         extra = self.params.wrist_radius - self.params.tool_radius
         return [replace(o, radius=o.radius + extra) if o.id in self.raised else o for o in objects]
 
