@@ -27,6 +27,9 @@ planner:
     push_stall_time: 3.0        # s, a push that gains less than 5 mm in this long is blocked: gone round
     push_ramp_delay: 1.0        # s, a push that gains less than 5 mm in this long is raised ...
     push_ramp_rate: 3.0         # N/s, ... by this much per second, up to push_force
+    wedge_time: 1.0             # s, an approach that keeps the tool within 2 mm this long with a contact ...
+    wedge_rate: 0.3             # N/s, ... raises the unknown objects' touch_force by this much per second ...
+    wedge_touch_force: 1.0      # N, ... up to this
     squeeze_force: 3.0          # N, a blocked elastic object is gone round pressed with about this much
     reaction_hold: 0.05         # s, the contact's measured reaction is held at its peak this long (the
                                 # skin's force dips for a frame as the contact moves between taxels)

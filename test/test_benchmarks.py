@@ -1,5 +1,5 @@
-"""The in-process loop's benchmark prints its speed from the runs it made; the latency benchmark says
-what a run without a reaction gave."""
+"""The in-process loop's benchmark prints its speed from the runs it made; the compute benchmark the
+15-object tick's least over its runs too; the latency benchmark says what a run without a reaction gave."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import warnings
 
 from imp_ros import benchmarks
 from imp_ros.bag import reader
-from imp_ros.benchmarks import bench_loop
+from imp_ros.benchmarks import CLUTTERED_RUNS, bench_compute, bench_loop
 
 
 def test_the_loop_benchmark_prints_sim_seconds_per_cpu_second_of_the_runs_it_made(capsys):
@@ -21,6 +21,18 @@ def test_the_loop_benchmark_prints_sim_seconds_per_cpu_second_of_the_runs_it_mad
     simulated, speed, best, median = map(float, found.groups())
     assert 0.28 <= simulated <= 0.3  # the last planner tick before the limit
     assert best <= median and abs(speed - simulated / best) <= 0.02  # each printed to 0.01
+
+
+def test_the_compute_benchmark_prints_the_15_object_ticks_of_one_run_and_each_ticks_least_over_the_runs(capsys):
+    bench_compute(cycles=40)
+    lines = capsys.readouterr().out.strip().splitlines()
+    number = r"median ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms"
+    first = re.fullmatch(r"planner tick, 15 objects in the local energy domain \(unknown, fixed, movable, elastic\): "
+                         + number, lines[-2])
+    least = re.fullmatch(rf"  the same ticks, each the least of {CLUTTERED_RUNS} runs \(its own cost, without the "
+                         r"machine's interruptions of a run\): " + number, lines[-1])
+    assert first and least, lines
+    assert all(0.0 < b <= a for a, b in zip(map(float, first.groups()), map(float, least.groups())))
 
 
 def test_the_latency_benchmark_of_a_run_without_a_contact_prints_nan_without_a_warning(monkeypatch, capsys):

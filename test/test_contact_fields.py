@@ -15,7 +15,7 @@ from imp_ros.core.planning.fields import (approach_speed_limit, hausdorff_point,
                                           repulsive_force, wall_bounds)
 from imp_ros.core.skin.taxel_stream import STATUS_VALID, TaxelReading
 from imp_ros.core.planning.local_target import Obstacles, free, free_local_target, roadmap
-from imp_ros.core.planning.planner import APPROACH, PERCEIVE, PlannerParams, ReactivePlanner
+from imp_ros.core.planning.planner import APPROACH, PERCEIVE, WEDGE_DISTANCE, PlannerParams, ReactivePlanner
 from imp_ros.core.planning.probing import ProbingParams, probing_force
 
 P = PlannerParams()
@@ -602,6 +602,40 @@ def test_a_stalled_push_is_raised_until_the_object_gives_way_then_falls_back_at_
     capped = [low.tick(np.array([0.52, 0.0]), np.zeros(2), float(t), [box], touch).force @ X
               for t in np.arange(0.0, P.push_stall_time, 0.01)]
     assert max(capped) == pytest.approx(10.0), "push_force at most"
+
+
+def test_a_wedged_tool_presses_the_unknown_object_beside_it_harder_until_the_skin_can_see_it():
+    """Random layouts 72 and 52: the tool held still against an object it pressed, an unknown one 1–3 mm off
+    pressed with ~0.1 N, under contact_force, never probed, for 29 s. Held within 2 mm for wedge_time with a
+    contact, the cap towards the unknown object rises from touch_force by wedge_rate per second, up to
+    wedge_touch_force; once the tool moves, it falls at that rate; without a contact it is not raised."""
+    tool = np.array([0.5, 0.0])
+    unknown = ObjectBelief(1, tool + [P.tool_radius + 0.002 + 0.03, 0.0], 0.03, "unknown")
+    fixed = ObjectBelief(2, tool - [0.0, P.tool_radius + 0.04], 0.04, "fixed", 0.9, 1e5, 0.0, 0.0)
+    below = Contact(tool - [0.0, P.tool_radius], np.array([0.0, -1.0]), 1.0, object_id=2)
+
+    def pushes(planner: ReactivePlanner, times: np.ndarray, contact: Contact | None, speed: float = 0.0) -> dict:
+        """F*·n towards the unknown object at each tick, the tool moving along +y at ``speed`` [m/s] from times[0]."""
+        out = {}
+        for t in times:
+            at = tool + [0.0, speed * (t - times[0])]
+            n = (unknown.centre - at) / np.linalg.norm(unknown.centre - at)
+            force = planner.tick(at, np.zeros(2), float(t), [unknown, fixed], contact).force
+            out[round(float(t), 2)] = float(force @ n)
+        return out
+
+    planner = ReactivePlanner(P, np.array([[0.7, 0.0]]), 0.005)
+    held = pushes(planner, np.arange(0.0, 4.5, 0.01), below)
+    assert held[round(P.wedge_time - 0.01, 2)] == pytest.approx(P.touch_force), "not raised before wedge_time"
+    assert held[round(P.wedge_time + 1.0, 2)] == pytest.approx(P.touch_force + P.wedge_rate * 1.01, abs=1e-6)
+    assert held[4.49] == pytest.approx(P.wedge_touch_force), "wedge_touch_force at most"
+    assert max(held.values()) <= P.wedge_touch_force + 1e-9
+    moving = pushes(planner, np.arange(4.5, 5.5, 0.01), below, speed=0.005)  # along the unknown object's outline
+    freed = 4.5 + WEDGE_DISTANCE / 0.005  # 2 mm from where it was wedge_time before
+    assert moving[round(freed - 0.02, 2)] == pytest.approx(P.wedge_touch_force, abs=1e-3), "held: still raised"
+    assert moving[5.49] == pytest.approx(P.wedge_touch_force - P.wedge_rate * (5.49 - freed), abs=0.01), "falls"
+    free = pushes(ReactivePlanner(P, np.array([[0.7, 0.0]]), 0.005), np.arange(0.0, 3.0, 0.01), None)
+    assert max(free.values()) == pytest.approx(P.touch_force), "no contact: not raised"
 
 
 def test_a_blocking_elastic_object_is_held_off_from_its_squeezed_outline_so_the_tool_may_squeeze_past_it():

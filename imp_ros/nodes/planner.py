@@ -112,6 +112,11 @@ PARAMS = [
           0.0, 60.0),
     Param("push_ramp_rate", 3.0, "a stalled push is raised by this much per second, up to push_force [N/s]",
           0.0, 100.0),
+    Param("wedge_time", 1.0, "an approach that keeps the tool within 2 mm this long with a contact raises the "
+          "unknown objects' touch_force by wedge_rate [s]", 0.01, 60.0),
+    Param("wedge_rate", 0.3, "a wedged tool's touch force rises by this much per second, up to wedge_touch_force "
+          "[N/s]", 0.0, 100.0),
+    Param("wedge_touch_force", 1.0, "most push towards an unknown object of a wedged tool [N]", 0.0, 5.0),
     Param("squeeze_force", 3.0, "a blocked elastic object is gone round pressed with about this much [N]", 0.0, 15.0),
     Param("reaction_hold", 0.05, "the contact's measured reaction is held at its peak this long [s] (the skin's "
           "force dips for a frame as the contact moves between taxels)", 0.0, 1.0),
@@ -217,7 +222,8 @@ class PlannerNode(Node):
                           p["clearance"], p["repulsion_gain"], p["push_force"], p["push_speed"], p["contact_force"],
                           p["release_time"], probing, p["push_stall_time"], p["push_ramp_delay"],
                           p["push_ramp_rate"], p["squeeze_force"],
-                          p["reaction_hold"], p["wrist_radius"], config.tool_height + config.tool.length),
+                          p["reaction_hold"], p["wrist_radius"], config.tool_height + config.tool.length,
+                          p["wedge_time"], p["wedge_rate"], p["wedge_touch_force"]),
             np.array(scenario.targets),
             scenario.target_tolerance,
         )

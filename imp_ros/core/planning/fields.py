@@ -76,7 +76,7 @@ def approach_speed_limit(gap: float | np.ndarray, cruise: float, safe_speed: flo
 def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.ndarray, speed_limits: np.ndarray,
                   viscous_gain: float, max_damping: float, touch_force: float,
                   external: np.ndarray | None = None, walls: np.ndarray | None = None,
-                  push: Push | None = None) -> np.ndarray:
+                  push: Push | None = None, wall_touch_force: float | None = None) -> np.ndarray:
     """``force`` [N] (the drive of the other fields, before the free-space damping −k_d ẋ, which the
     caller adds once) with the viscous fields of the objects the tool is slowed towards (unknown ones,
     unexplained surface, operable ones not in contact) along ``directions`` n_i (unit, tool → object;
@@ -107,7 +107,8 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
       narrower than the tool between a fixed and an unknown object (random layouts 2 and 12).
     - ``push`` (n, P): the push on an operable object in contact, along n (unit), stays at most P [N],
       and its reaction presses the tool towards each neighbour opposite at most with its cap, towards
-      each wall with ``touch_force`` (``push_ceiling``).
+      each wall with ``wall_touch_force`` (``push_ceiling``; None: ``touch_force``: the planner raises the
+      caps' touch force where the tool is wedged, not the walls').
 
     Across every n_i, unchanged: passing an object is free."""
     directions = np.asarray(directions, dtype=float).reshape(-1, 2)
@@ -125,7 +126,8 @@ def limit_towards(force: np.ndarray, tool_velocity: np.ndarray, directions: np.n
     bounds -= np.maximum(directions @ external, 0.0)
     walls = np.empty((0, 2)) if walls is None else np.asarray(walls, dtype=float).reshape(-1, 2)
     rows, most = push_ceiling(push, np.concatenate([directions, walls]),
-                              np.concatenate([caps, np.full(len(walls), touch_force)]))
+                              np.concatenate([caps, np.full(len(walls), touch_force if wall_touch_force is None
+                                                              else wall_touch_force)]))
     drive = project_onto_caps(force, np.concatenate([directions, walls, rows]),
                               np.concatenate([bounds, wall_bounds(walls, external), most]))
     return drive - ((damping - viscous_gain) * (directions @ tool_velocity)) @ directions

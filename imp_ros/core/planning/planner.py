@@ -54,11 +54,13 @@ Motion intent s = [s_a, s_p] (III-C, from the perception confidence of the objec
              it never presses it (``fields.holding_off``, ``limit_towards``'s walls); the clearance
              shrinks where the target or a passage the tool fits needs it (``_clearances``)
 
-  bounded by ``max_force``. A contact with something no object of the list explains is slowed like
-  an unknown object at zero gap: pressed with D_max v_safe, not the attraction's 8 N; so is the way
-  towards the surface points the skin's proximity sees and no object explains
-  (``belief.reading_surface``), the nearest in each 30° of bearing (``fields.nearest_per_sector``),
-  at their gap.
+  bounded by ``max_force``. The unknown objects' caps press with at least ``touch_force``, raised while the
+  tool is wedged (``_wedged_touch``: held still by the fields with a contact, an unknown object beside it
+  pressed too lightly for the skin to see, so never probed). A contact with something no object of the
+  list explains is slowed like an unknown object at zero gap: pressed with D_max v_safe, not the
+  attraction's 8 N; so is the way towards the surface points the skin's proximity sees and no object
+  explains (``belief.reading_surface``), the nearest in each 30° of bearing
+  (``fields.nearest_per_sector``), at their gap.
 
     Δv  = F* T / m_a                                              eqs. 36–37 over the tick T, virtual mass m_a
 
@@ -96,6 +98,7 @@ PUSH_PROGRESS = 0.005  # m along the push: a push that gains less than this in p
 GOAL_MARGIN = 1e-4  # m, the target lies this far outside an obstacle disc shrunk to hold it out
 MIN_CLEARANCE = 0.005  # m, a passage between inoperable objects is open with this much on either side of the tool
 MAX_SQUEEZE = 0.5  # share of its radius a blocking elastic object's disc is shrunk by at most (``_squeezed``)
+WEDGE_DISTANCE = 0.002  # m, a tool that stays this near a point is held there (``_wedged_touch``)
 RAISED_MARGIN = 0.01  # m, a raised surface point this far outside an object's disc is on it (``_note_raised``)
 
 
@@ -130,6 +133,9 @@ class PlannerParams:
     reaction_hold: float = 0.05  # s, the contact's measured reaction is held at its peak this long (``_reaction``)
     wrist_radius: float = 0.04  # m, the wrist's housings about the probe's axis (≥ tool_radius)
     wrist_height: float = 0.15  # m above the table, the flange (robot.yaml: tool_height + tool length)
+    wedge_time: float = 1.0  # s, an approach that keeps the tool within WEDGE_DISTANCE this long with a contact ...
+    wedge_rate: float = 0.3  # N/s, ... raises the unknown objects' touch_force by this much per second ...
+    wedge_touch_force: float = 1.0  # N, ... up to this (``_wedged_touch``)
 
 
 @dataclass(frozen=True)
@@ -177,6 +183,15 @@ class _Push:
     progress_point: np.ndarray | None = None  # m, the tool then
     raise_force: float = 0.0  # N, the push's raise (``ReactivePlanner._push_ramp``) ...
     raise_time: float = 0.0  # s, ... at this tick
+
+
+@dataclass
+class _Wedge:
+    """The approach's hold on the tool (``ReactivePlanner._wedged_touch``): the tool's positions [m] at its ticks
+    [s] of the last ``wedge_time`` (and the one before), the touch force's raise [N] at the last tick."""
+
+    trail: deque[tuple[float, float, float]] = field(default_factory=deque)  # (time, x, y)
+    raise_force: float = 0.0
 
 
 def _mask(size: int, indices: np.ndarray) -> np.ndarray:
@@ -251,6 +266,7 @@ class ReactivePlanner:
         self.blocking: set[int] = set()  # operable objects pushed with push_force that did not give way
         self._probe: _Probe | None = None
         self._push: _Push | None = None
+        self._wedge: _Wedge | None = None
         self._previous_target: np.ndarray | None = None
         self._ways: tuple[np.ndarray, Roadmap, Obstacles] | None = None  # ``_roadmap``'s key, roadmap, obstacles
         self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
@@ -293,6 +309,7 @@ class ReactivePlanner:
                                   lambda: self._roadmap(goal, obstacles))
         self._previous_target = local
         if probe is not None:
+            self._wedge = None  # the probe holds the tool itself
             force = probing_force(p.probing, probe.start, probe.direction, time - probe.start_time, tool, tool_velocity)
             force = force + self._held_push(contact, probe.object_id, by_id)
             planned = tool + float(force @ probe.direction) / p.attraction_gain * probe.direction
@@ -321,6 +338,30 @@ class ReactivePlanner:
             confidence=math.nan if concerned is None else concerned.confidence,
             contact_force=0.0 if contact is None else contact.total_force,
         )
+
+    def _wedged_touch(self, tool: np.ndarray, time: float, contact: Contact | None) -> float:
+        """The least push [N] of the caps towards the unknown objects at ``time`` [s]: ``touch_force``, raised by
+        ``wedge_rate`` per second while the tool is within ``WEDGE_DISTANCE`` of where it was ``wedge_time``
+        before, all of it in the approach, with a contact, up to ``wedge_touch_force``, and lowered at that
+        rate otherwise. The tool wedged between an object it pressed (blocking) and an unknown one 1–3 mm off:
+        the cap towards the unknown one, less the pressed object's reaction (``fields.limit_towards``), pressed
+        it with ~0.1 N, under ``contact_force``, so it was never probed, and the tool stayed within 2 mm for
+        29 s (random layouts 72 and 52)."""
+        p = self.params
+        wedge = self._wedge = _Wedge() if self._wedge is None else self._wedge
+        trail = wedge.trail
+        step = time - trail[-1][0] if trail else 0.0
+        trail.append((time, float(tool[0]), float(tool[1])))
+        cutoff = time - p.wedge_time + 1e-9  # the tick times are multiples of the period, in floating point
+        while len(trail) > 1 and trail[1][0] <= cutoff:
+            trail.popleft()
+        then, x, y = trail[0]
+        if contact is not None and then <= cutoff and math.hypot(tool[0] - x, tool[1] - y) < WEDGE_DISTANCE:
+            most = max(p.wedge_touch_force - p.touch_force, 0.0)
+            wedge.raise_force = min(wedge.raise_force + p.wedge_rate * step, most)
+        else:
+            wedge.raise_force = max(wedge.raise_force - p.wedge_rate * step, 0.0)
+        return p.touch_force + wedge.raise_force
 
     def _push_ramp(self, time: float) -> float:
         """The push's raise [N] at ``time`` [s] (the fit's feed-forward is short of what holds the object back
@@ -571,6 +612,7 @@ class ReactivePlanner:
         (the touched object may become so here: ``blocking``)."""
         p = self.params
         cruise = cruise_speed(p.attraction_gain, p.viscous_gain, p.energy_radius)
+        touch = self._wedged_touch(tool, time, contact)
         drive = attractive_force(tool, local, p.attraction_gain)
         push = None  # (n, the push along it) of a push under way (``fields.push_ceiling``)
         if touched is not None and touched.operable and contact.force >= p.push_force:
@@ -640,7 +682,7 @@ class ReactivePlanner:
         directions = np.concatenate(directions)
         if len(directions):
             drive = limit_towards(drive, tool_velocity, directions, np.concatenate(limits), p.viscous_gain,
-                                  p.max_damping, p.touch_force, reaction, walls, push)
+                                  p.max_damping, touch, reaction, walls, push, p.touch_force)
         elif len(walls):
             drive = holding_off(drive, walls, reaction, push, p.touch_force)
         return drive + viscous_force(tool_velocity, p.viscous_gain)
