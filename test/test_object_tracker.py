@@ -282,3 +282,28 @@ def test_a_circle_seen_as_one_spot_does_not_turn_about_it():
     for k in range(10):
         (track,) = tracker.update(8.39 + 0.05 * k, spot(rng, centre, radius, np.radians(-116.0), 22))
     assert np.linalg.norm(track.centre - centre) < 0.002 and track.radius == pytest.approx(radius, abs=0.002)
+
+
+def test_a_known_fixed_object_keeps_its_size_when_a_short_arc_fits_a_smaller_circle():
+    """Random layout 59: the fixed o1 (r 4.4 cm), known, seen from one side as the tool went by, fitted
+    3.4–4.3 cm every 0.7 s, its centre 1 cm to and fro; the passage beside it opened and shut with it,
+    and g* with it. A refit of a known inoperable object whose radius is off its size by more than
+    held_radius is not taken; an unknown object's is."""
+    centre, radius = np.array([0.376, -0.19]), 0.043
+    circles = {}
+    for status in ("unknown", "inoperable"):
+        rng = np.random.default_rng(5)
+        tracker = ObjectTracker()
+        run(tracker, [sighting(rng, centre, radius, facing, 0.6) for facing in np.repeat([np.pi / 2, 0.0, np.pi], 60)])
+        (track,) = tracker.tracks()
+        assert track.radius == pytest.approx(radius, abs=0.001)
+        tracker.set_status(track.id, status)
+        # the face towards the tool where it was, on a circle 8 mm smaller: the curvature of a short arc
+        run(tracker, [sighting(rng, centre + [0.0, 0.008], radius - 0.008, np.pi / 2, 0.5) for _ in range(150)],
+            start=2.0)
+        (circles[status],) = tracker.tracks()
+    assert circles["unknown"].radius < radius - 0.006, "the test's arc does refit a track not known fixed"
+    fixed = circles["inoperable"]
+    assert fixed.radius == pytest.approx(radius, abs=TrackerParams().held_radius)
+    assert np.linalg.norm(fixed.centre - centre) < 0.002
+

@@ -28,13 +28,17 @@ One ``update(stamp, points)`` per skin reading, with its surface points p [m] (k
    seen before only extend the outline.
    A refit is not taken, and the track keeps its last circle, when its inliers span less than
    ``min_arc`` [rad] of outline, or its radius sits on a bound of the prior or cannot be told from
-   one (``on_bound``). A short arc does not place the centre: a circle of its size through one
+   one (``on_bound``), or the track is inoperable, its outline known, and the radius off its size
+   by more than ``held_radius`` (below). A short arc does not place the centre: a circle of its size through one
    spot can turn about it, and only noise says where (an object seen as one spot for a second,
    its memory all of that spot, had its circle turned 6 cm about it onto its neighbour, which the
    merge then folded into it: the fixed neighbour took the pushed object's status and was pushed
    at 21 N in random_15). A radius on a bound is no object's outline (the probe's own, traced by
    the points near a contact), and one held only by the prior (radius_std near its spread) says
-   the points did not determine the circle.
+   the points did not determine the circle. A fixed object does not change size, while the
+   curvature of the short arc the arm sees going by does: a known one (radius_std ≤ ``known_radius``)
+   fitted 3.4–4.3 cm every 0.7 s for its 4.4 cm, its centre 1 cm to and fro, and the passage beside it
+   opened and shut (random_59).
    New points that are not inliers of the refit are unexplained again (a neighbour's point that
    fell within the gate); those deeper inside a disc than the gate (its top, noise) are dropped,
    counted in ``inside``.
@@ -332,6 +336,9 @@ class ObjectTracker:
                 fit = fit_circle(track.points, weights, params)
             if fit is not None and (fit.arc_span < self.params.min_arc or on_bound(fit, params.prior)):
                 fit = None  # the centre not placed by the points, or no object's outline: the last circle stays
+            if (fit is not None and track.status == "inoperable" and track.fit.radius_std <= self.params.known_radius
+                    and abs(fit.radius - track.size) > self.params.held_radius):
+                fit = None  # a fixed object known does not change its size: a short arc's curvature is off
             if fit is not None and (not track.holding or fit.arc_span >= self.params.release_span):
                 track.size, track.holding = fit.radius, False
         if fit is None:
