@@ -425,16 +425,14 @@ class ReactivePlanner:
         ``_squeezed``, ``_note_raised``, ``_widened``), by id and as discs; worked out again only when the
         objects (the same instances) or the state they were taken in are others: the object list changes
         at the understanding's 10 Hz, the planner ticks at 100."""
-        taken = self._taken
-        if (taken is None or taken.state != self._taken_state() or len(taken.given) != len(objects)
-                or any(a is not b for a, b in zip(taken.given, objects))):
-            squeezed = self._squeezed(self._with_decisions(objects))
-        else:
-            squeezed = taken.squeezed
+        taken, before = self._taken, self._taken_state()
+        kept = (taken is not None and taken.state == before and len(taken.given) == len(objects)
+                and all(a is b for a, b in zip(taken.given, objects)))
+        squeezed = taken.squeezed if kept else self._squeezed(self._with_decisions(objects))
         if raised is not None:
             self._note_raised(squeezed, raised)
-        state = self._taken_state()
-        if taken is None or taken.squeezed is not squeezed or taken.state != state:
+        state = before if kept and raised is None else self._taken_state()  # decisions or raised objects may be new
+        if not kept or taken.state != state:
             widened = self._widened(squeezed)
             taken = self._taken = _Taken(tuple(objects), state, squeezed, widened, {o.id: o for o in widened},
                                          _Discs.of(widened))
