@@ -497,6 +497,21 @@ def test_a_probe_that_times_out_leaves_whatever_it_pressed_inoperable_under_any_
     assert out.force @ X <= 1e-9, "not pushed: held off"
 
 
+def test_a_probe_that_times_out_beside_an_understood_neighbour_leaves_the_neighbour_as_it_was():
+    """The probed object still in the list, the skin's strongest contact now and then on a movable
+    neighbour pressed beside it: only the probed object is not understood when the probe times out
+    (the neighbour's class stands; it was not the object probed under another id)."""
+    planner = ReactivePlanner(P, np.array([[0.5, 0.3]]), 0.005)
+    tool = np.array([0.50, 0.0])
+    probed = post()  # id 1, at +x
+    neighbour = ObjectBelief(2, np.array([0.5, -0.06]), 0.04, "movable", 0.9, 0.0, 5.0, 2.0)  # at −y
+    on_probed = Contact(np.array([0.52, 0.0]), X, 1.0, object_id=1)
+    on_neighbour = Contact(np.array([0.5, -0.02]), np.array([0.0, -1.0]), 1.2, object_id=2, others=(on_probed,))
+    for k, t in enumerate(np.arange(0.0, P.probing.max_time + 0.5, 0.1)):
+        out = planner.tick(tool, np.zeros(2), float(t), [probed, neighbour], on_neighbour if k % 3 else on_probed)
+    assert out.intent == APPROACH and planner.not_understood == {1}
+
+
 def test_a_target_nearer_a_fixed_object_than_the_clearance_is_reached():
     """Random layout 0: the target 1.4 cm from a blocking object's outline, inside the clearance: g*
     was never the target (it lay inside the obstacle disc) and the repulsion held the tool short; it
@@ -848,3 +863,21 @@ def test_the_reaction_of_a_fixed_object_touched_beside_an_elastic_one_is_not_tak
         out = planner.tick(tool, np.zeros(2), 0.01 * k, [fixed, elastic], touch)
         assert out.force @ X <= 1e-9, f"F* = {out.force} presses the fixed object"
         assert out.contact_force == 32.0 and out.object_id == 1
+
+
+def test_a_reaction_held_from_an_object_now_read_fixed_is_dropped():
+    """Random layout 63: a probe pressed an unknown object, and the next ticks read it fixed. The
+    reaction held at its peak for reaction_hold was the probe's, the object's push-back included:
+    it loosened the fixed object's wall, and the tool stayed on it. The held readings are summed
+    again each tick, without the objects not pushed now. (Its outline 2 mm off, within the creep
+    gap, its clearance 0: g* round it lies 46° off the contact, and the attraction presses it.)"""
+    tool = np.array([0.50, 0.0])
+    planner = ReactivePlanner(replace(P, clearance=0.0), np.array([[0.80, 0.03]]), 0.005)
+    touch = Contact(np.array([0.52, 0.0]), X, 5.0, object_id=1)
+    unknown = ObjectBelief(1, np.array([0.56, 0.0]), 0.038)
+    assert planner.tick(tool, np.zeros(2), 0.0, [unknown], touch).intent == PERCEIVE
+    fixed = ObjectBelief(1, np.array([0.56, 0.0]), 0.038, "fixed", 0.9, 1e5, 0.0, 0.0)
+    for k in range(1, 4):
+        out = planner.tick(tool, np.zeros(2), 0.01 * k, [fixed], touch)
+        assert out.force @ X <= 1e-9, f"F* = {out.force} presses the object read fixed at tick {k}"
+        assert out.force @ (out.local_target - tool) / np.linalg.norm(out.local_target - tool) > 1.0, "round it"

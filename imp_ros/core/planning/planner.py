@@ -272,7 +272,8 @@ class ReactivePlanner:
         self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
         self._taken: _Taken | None = None  # ``_take``'s last
         self._marked_last: _Marked | None = None  # ``_marked``'s last
-        self._reactions: deque[tuple[float, np.ndarray]] = deque()  # (time [s], F_ext [N]) of the contact
+        # (time [s], each object's id and its push −f_j n_j [N] (2,)) of the contact: ``_reaction``
+        self._reactions: deque[tuple[float, tuple[tuple[int, np.ndarray], ...]]] = deque()
         self.raised: set[int] = set()  # objects seen rising above wrist_height: met by the wrist (``_widened``)
         self.seen: list[tuple[ObjectBelief, bool]] = []  # the last tick's objects as it took them, inoperable or not
 
@@ -390,16 +391,21 @@ class ReactivePlanner:
         wall of two readings left an empty wedge: ``fields.wall_bounds``). The approach takes none from
         a contact on an object it does not push (fixed, or not understood): what that object pushes
         back with is the tool's own push, and a wall bound loosened by it let F* press a fixed object
-        with what the skin read there, held at its peak: 29 N for 0.8 s, 48 N on it (random layout 28)."""
+        with what the skin read there, held at its peak: 29 N for 0.8 s, 48 N on it (random layout 28).
+        The readings held are summed again each tick, without the objects not pushed now: held as
+        summed, the push-back of an object a probe has just read fixed, from the probe's last ticks,
+        loosened its wall for ``reaction_hold`` and the tool stayed on it (random layout 63)."""
         if contact is None:
             self._reactions.clear()
             return None
         if not self._reactions or self._reactions[-1][0] != time:
-            pushed = [c for c in (contact, *contact.others) if not self._unpushed(by_id.get(c.object_id))]
-            self._reactions.append((time, -sum((c.force * c.direction for c in pushed), np.zeros(2))))
+            self._reactions.append((time, tuple((c.object_id, -c.force * c.direction)
+                                                for c in (contact, *contact.others))))
         while self._reactions[0][0] < time - self.params.reaction_hold - 1e-9:
             self._reactions.popleft()
-        return max(self._reactions, key=lambda entry: float(entry[1] @ entry[1]))[1]
+        sums = [sum((push for i, push in reading if not self._unpushed(by_id.get(i))), np.zeros(2))
+                for _, reading in self._reactions]
+        return max(sums, key=lambda push: float(push @ push))
 
     def _roadmap(self, goal: np.ndarray, obstacles: Obstacles) -> Roadmap:
         """The ways to ``goal`` round every inoperable object known (``local_target.roadmap``), rebuilt
@@ -509,7 +515,10 @@ class ReactivePlanner:
             belief = by_id.get(probe.object_id)
             if contact is not None:  # pressed: a probed object moves, and its outline in the list lags
                 probe.last_contact = time
-                if contact.object_id >= 0:
+                pressed = by_id.get(contact.object_id)
+                # the probed object under another id: its track gone (merged), or a new unknown one; not
+                # an understood neighbour the skin presses harder beside it, whose class stands
+                if contact.object_id >= 0 and (belief is None or pressed is None or pressed.unknown):
                     probe.pressed.add(contact.object_id)
             if belief is not None and not belief.unknown:
                 probe = None  # understood
