@@ -881,3 +881,24 @@ def test_a_reaction_held_from_an_object_now_read_fixed_is_dropped():
         out = planner.tick(tool, np.zeros(2), 0.01 * k, [fixed], touch)
         assert out.force @ X <= 1e-9, f"F* = {out.force} presses the object read fixed at tick {k}"
         assert out.force @ (out.local_target - tool) / np.linalg.norm(out.local_target - tool) > 1.0, "round it"
+
+
+def test_a_push_goes_on_while_the_skin_presses_a_fixed_object_behind_the_tool_harder():
+    """Random layout 63: the tool pushed a movable object with a fixed one behind it, and the skin's
+    strongest contact went from one to the other and back. On the fixed one the push stopped, the
+    movable object was met as one not in contact (5 N), and F* jumped by 9 N each time. The push goes
+    on on the movable object, bounded by the wall behind (``fields.push_ceiling``), whichever is strongest."""
+    tool = np.array([0.5, 0.0])
+    fixed = ObjectBelief(1, np.array([0.5, 0.06]), 0.04, "fixed", 0.9, 1e5, 0.0, 0.0)
+    movable = ObjectBelief(2, np.array([0.5, -0.06]), 0.04, "movable", 0.9, 0.0, 5.0, 2.0)
+    on_fixed = Contact(np.array([0.5, 0.02]), np.array([0.0, 1.0]), 0.87, object_id=1)
+    on_movable = Contact(np.array([0.5, -0.02]), np.array([0.0, -1.0]), 0.85, object_id=2)
+    planner = ReactivePlanner(P, np.array([[0.8, -0.05]]), 0.005)
+    pushes = []
+    for k in range(8):
+        strongest = replace(on_fixed, others=(on_movable,)) if k % 2 else replace(on_movable, others=(on_fixed,))
+        out = planner.tick(tool, np.zeros(2), 0.01 * k, [fixed, movable], strongest)
+        pushes.append(float(out.force @ on_movable.direction))
+        assert out.object_id == strongest.object_id, "the output names the skin's strongest contact"
+    assert max(pushes) - min(pushes) < 0.05, f"the push along n switches: {np.round(pushes, 2)}"
+    assert max(pushes) <= P.touch_force + 1e-6, "its reaction presses the fixed object behind at most with touch_force"

@@ -321,8 +321,9 @@ class ReactivePlanner:
                 p.approach_deceleration, p.creep_gap), p.max_damping, p.touch_force, reaction)
             intent = PERCEIVE
         else:
+            pressing, pushed = self._pressing(contact, touched, by_id)
             force = self._approach_force(tool, tool_velocity, time, goal, local, objects, discs, gaps, clearances,
-                                         marked.mask, contact, touched, reaction, unexplained)
+                                         marked.mask, pressing, pushed, reaction, unexplained)
             planned, intent = local, APPROACH
         force = clamp_norm(force, p.max_force)
         concerned = by_id.get(probe.object_id) if probe is not None else touched
@@ -498,6 +499,24 @@ class ReactivePlanner:
         force = self.params.squeeze_force
         return [replace(o, radius=o.radius - min(force / o.stiffness, MAX_SQUEEZE * o.radius))
                 if o.id in self.blocking and o.label == "elastic" and o.stiffness > 0.0 else o for o in objects]
+
+    def _pressing(self, contact: Contact | None, touched: ObjectBelief | None,
+                  by_id: dict[int, ObjectBelief]) -> tuple[Contact | None, ObjectBelief | None]:
+        """The contact the approach acts on, and its object: the skin's strongest, or, when that is on an
+        object not pushed (``_unpushed``), the strongest of its others with ``contact_force`` or more on an
+        operable object not blocking, with the rest as its others. Pushing a movable object with a fixed one
+        behind the tool, the skin's strongest went to the fixed one and back tick by tick, and with it the
+        push: off, the movable one was met as an operable object not in contact, F* jumped by 9 N, and the
+        tool touched the fixed one again (random layout 63)."""
+        if contact is None or not self._unpushed(touched):
+            return contact, touched
+        operable = [c for c in contact.others if c.force >= self.params.contact_force
+                    and (b := by_id.get(c.object_id)) is not None and b.operable and b.id not in self.blocking]
+        if not operable:
+            return contact, touched
+        first = max(operable, key=lambda c: c.force)
+        rest = (replace(contact, others=()), *(c for c in contact.others if c is not first))
+        return replace(first, others=rest), by_id[first.object_id]
 
     def _unpushed(self, belief: ObjectBelief | None) -> bool:
         """Whether the planner never pushes ``belief`` (fixed, or not understood); False for None."""
