@@ -902,3 +902,18 @@ def test_a_push_goes_on_while_the_skin_presses_a_fixed_object_behind_the_tool_ha
         assert out.object_id == strongest.object_id, "the output names the skin's strongest contact"
     assert max(pushes) - min(pushes) < 0.05, f"the push along n switches: {np.round(pushes, 2)}"
     assert max(pushes) <= P.touch_force + 1e-6, "its reaction presses the fixed object behind at most with touch_force"
+
+
+def test_the_next_goal_on_the_same_beliefs_is_planned_with_its_own_clearances():
+    """``_layout`` keeps its clearances while the same discs and marks come back with the same goal. The
+    first target reached, the second, 5 mm off a fixed object, shrinks that object's clearance: the tool
+    3 mm from it is drawn to it, not held off by the first target's 2 cm clearance."""
+    fixed = ObjectBelief(1, np.array([0.6, 0.0]), 0.04, "fixed", 0.9, 1e5, 0.0, 0.0)
+    second = np.array([0.6, 0.04 + P.tool_radius + 0.005])
+    planner = ReactivePlanner(P, np.array([[0.45, 0.15], second]), 0.005)
+    objects = [fixed]
+    planner.tick(np.array([0.45, 0.2]), np.zeros(2), 0.0, objects)
+    assert planner.tick(np.array([0.45, 0.15]), np.zeros(2), 0.01, objects).active_target == 1
+    tool = second + [0.0, 0.003]
+    force = planner.tick(tool, np.zeros(2), 0.02, objects).force
+    assert force @ (second - tool) / 0.003 == pytest.approx(P.attraction_gain * 0.003), f"F* = {force}: held off"

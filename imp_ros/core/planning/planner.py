@@ -269,7 +269,8 @@ class ReactivePlanner:
         self._wedge: _Wedge | None = None
         self._previous_target: np.ndarray | None = None
         self._ways: tuple[np.ndarray, Roadmap, Obstacles] | None = None  # ``_roadmap``'s key, roadmap, obstacles
-        self._layouts: tuple[np.ndarray, np.ndarray, Obstacles] | None = None  # ``_layout``'s key and answers
+        # ``_layout``'s key, answers, and the discs and marks it had them for
+        self._layouts: tuple[np.ndarray, np.ndarray, Obstacles, _Discs, np.ndarray] | None = None
         self._taken: _Taken | None = None  # ``_take``'s last
         self._marked_last: _Marked | None = None  # ``_marked``'s last
         # (time [s], each object's id and its push −f_j n_j [N] (2,)) of the contact: ``_reaction``
@@ -593,13 +594,20 @@ class ReactivePlanner:
     def _layout(self, goal: np.ndarray, discs: _Discs, inoperable: np.ndarray) -> tuple[np.ndarray, Obstacles]:
         """The clearances [m] (k,) kept from the objects (``_clearances``, read-only) and the obstacle discs of
         the inoperable ones (``inoperable``: their indices), worked out again only when the goal or the
-        objects are others: the object list changes at the understanding's 10 Hz, the planner ticks at 100."""
+        objects are others: the object list changes at the understanding's 10 Hz, the planner ticks at 100.
+        The same discs and marks as ``_take`` and ``_marked`` kept them (the same instances) and the same goal
+        are the same layout without building its key."""
+        kept = self._layouts
+        if kept is not None and kept[3] is discs and kept[4] is inoperable and kept[0][2] == goal[0] \
+                and kept[0][3] == goal[1]:
+            return kept[1], kept[2]
         key = np.concatenate([[len(discs.radii), len(inoperable)], goal, discs.centres.ravel(), discs.radii, inoperable])
-        if self._layouts is None or self._layouts[0].shape != key.shape or not (self._layouts[0] == key).all():
+        if kept is None or kept[0].shape != key.shape or not (kept[0] == key).all():
             clearances = self._clearances(goal, discs, inoperable)
             clearances.flags.writeable = False
             reach = discs.radii[inoperable] + self.params.tool_radius + clearances[inoperable]
-            self._layouts = (key, clearances, Obstacles(discs.centres[inoperable], reach))
+            kept = (key, clearances, Obstacles(discs.centres[inoperable], reach))
+        self._layouts = (*kept[:3], discs, inoperable)
         return self._layouts[1], self._layouts[2]
 
     def _clearances(self, goal: np.ndarray, discs: _Discs, inoperable: np.ndarray) -> np.ndarray:
