@@ -79,6 +79,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -511,13 +512,21 @@ class ReactivePlanner:
         tool touched the fixed one again (random layout 63)."""
         if contact is None or not self._unpushed(touched):
             return contact, touched
-        operable = [c for c in contact.others if c.force >= self.params.contact_force
-                    and (b := by_id.get(c.object_id)) is not None and b.operable and b.id not in self.blocking]
-        if not operable:
+        first = self._strongest_other(contact, by_id, lambda b: b.operable and b.id not in self.blocking)
+        if first is None:
             return contact, touched
-        first = max(operable, key=lambda c: c.force)
         rest = (replace(contact, others=()), *(c for c in contact.others if c is not first))
         return replace(first, others=rest), by_id[first.object_id]
+
+    def _strongest_other(self, contact: Contact, by_id: dict[int, ObjectBelief],
+                         wanted: Callable[[ObjectBelief], bool]) -> Contact | None:
+        """The strongest of ``contact``'s others pressed with ``contact_force`` or more on an object of the list
+        that is ``wanted`` (the first of equals), or None."""
+        for other in sorted(contact.others, key=lambda c: -c.force):
+            belief = by_id.get(other.object_id)
+            if other.force >= self.params.contact_force and belief is not None and wanted(belief):
+                return other
+        return None
 
     def _unpushed(self, belief: ObjectBelief | None) -> bool:
         """Whether the planner never pushes ``belief`` (fixed, or not understood); False for None."""
@@ -584,12 +593,14 @@ class ReactivePlanner:
         read unknown (random layout 77)."""
         if contact is None:
             return None
-        candidates = [by_id.get(c.object_id) for c in sorted(contact.others, key=lambda c: -c.force)
-                      if c.force >= self.params.contact_force]
-        for belief in (touched, *candidates):
-            if belief is not None and belief.unknown and belief.id not in self.not_understood:
-                return belief
-        return None
+
+        def unknown(belief: ObjectBelief) -> bool:
+            return belief.unknown and belief.id not in self.not_understood
+
+        if touched is not None and unknown(touched):
+            return touched
+        other = self._strongest_other(contact, by_id, unknown)
+        return None if other is None else by_id[other.object_id]
 
     def _layout(self, goal: np.ndarray, discs: _Discs, inoperable: np.ndarray) -> tuple[np.ndarray, Obstacles]:
         """The clearances [m] (k,) kept from the objects (``_clearances``, read-only) and the obstacle discs of
